@@ -1,0 +1,33 @@
+# uav-torchrl: setup / run / test / bench. Everything goes into .venv; torch is installed first
+# (the CPU build; a bare `torch` requirement would pull a multi-GB CUDA build).
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+TORCH_VERSION ?= 2.13.0
+STAMP := $(VENV)/.installed
+
+.PHONY: setup run test test-all bench clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q "torch==$(TORCH_VERSION)"
+	$(BIN)/python -m pip install -q -e ".[dev,logging]"
+	touch $(STAMP)
+
+run: setup
+	$(BIN)/uav-eval checkpoint=baseline episodes=1
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+test-all: setup
+	$(BIN)/python -m pytest -q -m "slow or not slow"
+
+bench: setup
+	$(BIN)/uav-bench
+
+clean:
+	rm -rf $(VENV) build *.egg-info

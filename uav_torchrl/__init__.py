@@ -1,0 +1,1 @@
+"""uav-torchrl: quadrotor gate racing from LiDAR point clouds (PyBullet + TorchRL)."""

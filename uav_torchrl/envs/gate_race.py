@@ -1,0 +1,253 @@
+"""``GateRaceEnv``: race a quadrotor through the gates of a track from LiDAR and flight state.
+
+Observation (``gymnasium.spaces.Dict``)
+    ``lidar.points`` (R, 3) float32, body-frame returns with sensor noise (zeros where no return);
+    ``lidar.mask`` (R,) MultiBinary, the ray returned; ``state`` (S,) float32, S = 13 + 6 * observed_gates:
+    body-frame velocity (3, m/s), gravity direction in the body frame (3), body rates (3, rad/s),
+    last action (4), then for each of the next ``observed_gates`` gates its centre (3, m) and flight
+    direction (3) in the body frame.
+Action
+    Box(-1, 1, (4,)): velocity command (vx, vy, vz) in the heading frame (yaw only) times
+    ``env.action.max_speed`` with the speed clipped to that norm, and yaw rate times ``max_yaw_rate``.
+    Out-of-range values are clipped; NaN or infinite values raise ``ValueError``.
+Reward (``conf/reward/``, each term in ``info["reward_terms"]``, episode sums in ``info["reward_sums"]``)
+    progress (decrease of the L2 distance to the next gate centre), gate_pass, gate_potential (near the
+    frame), crash, lost, time, smoothness.
+Termination
+    crash (contact with a gate, the rival, or the ground after take-off), lost (farther than
+    ``env.max_distance`` from the next gate), ``env.laps`` laps complete. Truncation: ``env.time_limit_s``
+    of sim time (300 s, the paper's timer) or ``env.max_steps``.
+Info (every step)
+    ``truth_points`` (R, 3), ``truth_labels`` (R,) (0 background, 1 gate, 2 drone, -1 no hit),
+    ``gates_passed``, ``next_gate``, ``lap_time_s`` (NaN except at the step a lap completes), ``crashed``,
+    ``crash_cause`` ("", "gate", "ground", "drone"), ``lost``, ``sim_time_s``, ``position`` (world),
+    ``rival_position``, ``rival_gates_passed``, ``rival_lap_time_s`` (its first lap, NaN before).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..params import build
+from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams
+from ..sim.race import RaceProgress
+from ..sim.rival import RivalParams, SplinePilot, baseline_path, rival_start
+from ..sim.track import Track, jitter_track
+from ..sim.world import RaceWorld
+from .config import EnvParams, TrackSource
+from .observation import state_vector
+from .reward import TERMS, RewardParams, frame_proximity, reward_terms
+
+CRASH_CAUSES = {LABEL_GATE: "gate", LABEL_DRONE: "drone", LABEL_BACKGROUND: "ground"}
+
+
+class GateRaceEnv(gym.Env):
+    """Gymnasium env of the gate race (see the module docstring for spaces, reward and termination).
+
+    Arguments are dataclasses or plain mappings of them: ``env`` (``EnvParams``), ``track`` (a name under
+    ``conf/track/``, a YAML path, a mapping or a ``Track``), ``lidar`` (``LidarParams``), ``rival``
+    (``RivalParams``) and ``reward`` (``RewardParams``).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, env: Any = None, track: Any = "soccer_easy", lidar: Any = None, rival: Any = None, reward: Any = None):
+        self.params = build(EnvParams, env, "env")
+        self.lidar_params = build(LidarParams, lidar, "lidar")
+        self.rival_params = build(RivalParams, rival, "rival")
+        self.reward_params = build(RewardParams, reward, "reward")
+        self.tracks = TrackSource(track, self.params.track_file)
+        self.base_track = self.tracks.track(np.random.default_rng(0))
+        p = self.params
+        self.world = RaceWorld(p.world, p.drone, p.controller, self.lidar_params, self.base_track, self.rival_params.enabled)
+        self.control_dt = 1.0 / p.world.control_hz
+        self.physics_dt = self.world.physics_dt
+        n_rays = self.lidar_params.num_rays
+        r = self.lidar_params.range_max
+        self.state_dim = 13 + 6 * p.observed_gates
+        self.observation_space = spaces.Dict(
+            {
+                "lidar": spaces.Dict(
+                    {
+                        "points": spaces.Box(-r, r, (n_rays, 3), np.float32),
+                        "mask": spaces.MultiBinary(n_rays),
+                    }
+                ),
+                "state": spaces.Box(-np.inf, np.inf, (self.state_dim,), np.float32),
+            }
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self._paths: dict[tuple, Any] = {}
+        self.track: Track = self.base_track
+        self.progress: RaceProgress | None = None
+        self.rival_progress: RaceProgress | None = None
+        self.pilot: SplinePilot | None = None
+
+    # ---- reset ----------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        rng = self.np_random
+        p = self.params
+        track = self.tracks.track(rng)
+        track = jitter_track(track, rng, p.gate_jitter.position_m, p.gate_jitter.yaw_deg)
+        if track != self.track or not self.world.gate_ids:
+            self.world.set_track(track)
+        self.track = track
+        self.world.unpark_all()
+        self.world.reset_wind(rng)
+        pos, yaw, next_gate, airborne = self._spawn(track, rng)
+        self.world.reset_drone(0, pos, yaw, spinning=airborne)
+        self.progress = RaceProgress(track, p.laps, self.physics_dt)
+        self.progress.reset(next_gate)
+        if self.rival_params.enabled:
+            self._reset_rival(track)
+        self.t = 0.0
+        self.steps = 0
+        self.last_action = np.zeros(4, np.float32)
+        self.reward_sums = dict.fromkeys(TERMS, 0.0)
+        self._distance = self._gate_distance()
+        return self._observe(rng, self._info_base())
+
+    def _spawn(self, track: Track, rng: np.random.Generator) -> tuple[np.ndarray, float, int, bool]:
+        p = self.params
+        j = p.start_jitter
+        dx, dy = rng.uniform(-j.position_m, j.position_m, 2) if j.position_m > 0 else (0.0, 0.0)
+        dyaw = math.radians(rng.uniform(-j.yaw_deg, j.yaw_deg)) if j.yaw_deg > 0 else 0.0
+        if p.spawn == "start":
+            x, y, z, yaw_deg = track.start
+            return np.array([x + dx, y + dy, z]), math.radians(yaw_deg) + dyaw, 0, z > 0.3
+        gates = track.gates
+        k = int(rng.integers(len(gates)))
+        a, b = gates[k - 1].centre, gates[k].centre
+        frac = rng.uniform(0.1, 0.7)
+        pos = a + frac * (b - a) + np.array([dx, dy, 0.0])
+        heading = b - pos
+        return pos, math.atan2(heading[1], heading[0]) + dyaw, k, True
+
+    def _reset_rival(self, track: Track) -> None:
+        rp = self.rival_params
+        start, yaw = rival_start(track, rp.start_offset)
+        key = (track, tuple(start), rp.laps)
+        if key not in self._paths:
+            self._paths = {key: baseline_path(track, start, yaw, rp.laps, rp)}  # keep the latest only
+        self.pilot = SplinePilot(self._paths[key], rp)
+        self.world.reset_drone(1, start, yaw, spinning=start[2] > 0.3)
+        self.rival_progress = RaceProgress(track, rp.laps, self.physics_dt)
+
+    # ---- step -----------------------------------------------------------------------------------
+    def command_from_action(self, action: np.ndarray) -> tuple[tuple[float, float, float], float]:
+        """World-frame velocity setpoint and yaw rate for a normalised action (clipped to [-1, 1])."""
+        a = self.params.action
+        vx, vy, vz = (float(v) * a.max_speed for v in action[:3])
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if speed > a.max_speed:
+            k = a.max_speed / speed
+            vx, vy, vz = vx * k, vy * k, vz * k
+        yaw = self.world.states[0].yaw
+        c, s = math.cos(yaw), math.sin(yaw)
+        return (c * vx - s * vy, s * vx + c * vy, vz), float(action[3]) * a.max_yaw_rate
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != (4,):
+            raise ValueError(f"action must have shape (4,), got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite, got {action.tolist()}")
+        action = np.clip(action, -1.0, 1.0)
+        world, rng = self.world, self.np_random
+        commands = [self.command_from_action(action)]
+        rival_active = len(world.drones) > 1 and world.active[1]
+        if len(world.drones) > 1:
+            commands.append(self.pilot.command(world.states[1], self.t) if rival_active else ((0.0, 0.0, 0.0), 0.0))
+        result = world.step(commands, rng)
+        t0 = self.t
+        self.t += result.substeps_run * self.physics_dt
+        self.steps += 1
+
+        laps_before = self.progress.laps_done
+        gate_before = self.progress.next_gate
+        passed = self.progress.update(result.agent_positions, t0)
+        if rival_active:
+            self.rival_progress.update(result.rival_positions, t0)
+            if world.rival_hit_gate() or self.t >= self.pilot.done_time:
+                world.park_drone(1)
+
+        pos = np.asarray(world.states[0].pos)
+        crashed = result.contact is not None
+        if passed:  # progress towards the gate targeted at the start of the step
+            progress_m = self._distance - float(np.linalg.norm(pos - self.track.gates[gate_before].centre))
+        else:
+            progress_m = self._distance - self._gate_distance()
+        self._distance = self._gate_distance()
+        lost = not crashed and self._distance > self.params.max_distance
+        proximity = frame_proximity(
+            pos,
+            self.track.gates[self.progress.next_gate],
+            self.params.world.gate_bar_width,
+            self.reward_params.potential_margin,
+            self.reward_params.potential_depth,
+        )
+        terms = reward_terms(
+            self.reward_params, progress_m, passed, proximity, crashed, lost, self.control_dt, action - self.last_action
+        )
+        for name, value in terms.items():
+            self.reward_sums[name] += value
+        self.last_action = action
+        terminated = crashed or lost or self.progress.finished
+        truncated = not terminated and (self.steps >= self.params.step_limit or self.t >= self.params.time_limit_s)
+
+        info = self._info_base()
+        info["reward_terms"] = terms
+        info["crashed"] = crashed
+        info["crash_cause"] = CRASH_CAUSES.get(result.contact, "") if crashed else ""
+        info["lost"] = lost
+        if self.progress.laps_done > laps_before:
+            info["lap_time_s"] = self.progress.lap_times[-1]
+        obs, info = self._observe(rng, info)
+        return obs, float(sum(terms.values())), terminated, truncated, info
+
+    # ---- observation ----------------------------------------------------------------------------
+    def _gate_distance(self) -> float:
+        pos = np.asarray(self.world.states[0].pos)
+        return float(np.linalg.norm(pos - self.track.gates[self.progress.next_gate].centre))
+
+    def upcoming_gates(self) -> list:
+        n = len(self.track.gates)
+        return [self.track.gates[(self.progress.next_gate + k) % n] for k in range(self.params.observed_gates)]
+
+    def _observe(self, rng: np.random.Generator, info: dict):
+        s = self.world.states[0]
+        scan = self.world.lidar.scan(s.pos, s.rot, rng)
+        state = state_vector(s, self.last_action, self.upcoming_gates())
+        obs = {"lidar": {"points": scan.points, "mask": scan.mask.astype(np.int8)}, "state": state}
+        info["truth_points"] = scan.truth_points
+        info["truth_labels"] = scan.truth_labels
+        return obs, info
+
+    def _info_base(self) -> dict:
+        world = self.world
+        rival = world.states[1].pos if len(world.drones) > 1 else (np.nan,) * 3
+        rival_laps = self.rival_progress.lap_times if self.rival_progress is not None and self.rival_params.enabled else []
+        return {
+            "gates_passed": self.progress.gates_passed,
+            "next_gate": self.progress.next_gate,
+            "lap_time_s": math.nan,
+            "crashed": False,
+            "crash_cause": "",
+            "lost": False,
+            "sim_time_s": self.t,
+            "position": np.asarray(world.states[0].pos, dtype=np.float64),
+            "rival_position": np.asarray(rival, dtype=np.float64),
+            "rival_gates_passed": self.rival_progress.gates_passed if rival_laps is not None and self.rival_progress else 0,
+            "rival_lap_time_s": rival_laps[0] if rival_laps else math.nan,
+            "reward_terms": dict.fromkeys(TERMS, 0.0),
+            "reward_sums": dict(self.reward_sums),
+        }
+
+    def close(self) -> None:
+        self.world.close()

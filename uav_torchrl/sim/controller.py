@@ -1,0 +1,138 @@
+"""Cascaded flight controller: velocity -> attitude + collective thrust -> body torques -> motor speeds.
+
+It runs at the physics rate. Input per call: a world-frame velocity setpoint and a yaw-rate setpoint;
+output: four motor speed commands (rpm). Loops:
+
+1. velocity PI -> desired acceleration, limited in tilt (the thrust vector stays within ``max_tilt_deg``
+   of vertical) and in collective thrust (the motors' maximum);
+2. geometric attitude error (Lee et al. 2010) on the desired thrust direction and the integrated yaw
+   setpoint -> desired body rates;
+3. body-rate P loop -> angular acceleration -> torques (with the gyroscopic term);
+4. mixer: inverse of the X-layout allocation matrix, clipped to [0, max rpm].
+
+Pure Python floats on purpose: with 3-vectors, numpy's per-call overhead costs ~4x more than the maths.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .quadrotor import GRAVITY, DroneState, QuadrotorParams
+
+
+@dataclass
+class ControllerGains:
+    """Gains and limits of the cascaded controller."""
+
+    velocity_p: float = 4.0  # 1/s, horizontal
+    velocity_i: float = 1.0  # 1/s^2
+    vertical_p: float = 5.0  # 1/s
+    attitude_p: float = 12.0  # (rad/s) / rad, roll and pitch
+    yaw_p: float = 4.0  # (rad/s) / rad
+    rate_p: float = 30.0  # (rad/s^2) / (rad/s)
+    yaw_rate_p: float = 10.0
+    max_tilt_deg: float = 60.0
+    max_body_rate: float = 8.0  # rad/s, roll/pitch rate setpoint limit
+    integral_limit: float = 3.0  # m/s^2
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.max_tilt_deg < 89.0:
+            raise ValueError(f"controller.max_tilt_deg must be in (0, 89), got {self.max_tilt_deg}")
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class CascadedController:
+    """Velocity-tracking controller for one ``Quadrotor`` (see module docstring).
+
+    ``compute(state, v_des_world, yaw_rate)`` returns a 4-list of rpm commands; ``reset(yaw)`` clears
+    the integrator and sets the yaw setpoint.
+    """
+
+    def __init__(self, params: QuadrotorParams, gains: ControllerGains, physics_dt: float):
+        self.params = params
+        self.gains = gains
+        self.dt = physics_dt
+        self._tan_tilt = math.tan(math.radians(gains.max_tilt_deg))
+        self._max_thrust = params.thrust_to_weight * params.weight
+        inv = np.linalg.inv(params.allocation_matrix())
+        self._mixer = tuple(tuple(float(v) for v in row) for row in inv)
+        self.reset(0.0)
+
+    def reset(self, yaw: float) -> None:
+        self.yaw_setpoint = yaw
+        self.integral = [0.0, 0.0, 0.0]
+
+    def compute(self, s: DroneState, v_des, yaw_rate_des: float) -> list[float]:
+        g, p = self.gains, self.params
+        m, dt = p.mass, self.dt
+        v = s.vel
+        # 1. velocity loop -> desired force (world), with drag feed-forward
+        ex, ey, ez = v_des[0] - v[0], v_des[1] - v[1], v_des[2] - v[2]
+        it = self.integral
+        lim = g.integral_limit
+        it[0] = min(max(it[0] + g.velocity_i * ex * dt, -lim), lim)
+        it[1] = min(max(it[1] + g.velocity_i * ey * dt, -lim), lim)
+        it[2] = min(max(it[2] + g.velocity_i * ez * dt, -lim), lim)
+        fx = m * (g.velocity_p * ex + it[0]) + p.drag_xy * v[0]
+        fy = m * (g.velocity_p * ey + it[1]) + p.drag_xy * v[1]
+        fz = m * (g.vertical_p * ez + it[2] + GRAVITY) + p.drag_z * v[2]
+        fz = min(max(fz, 0.1 * p.weight), self._max_thrust)
+        horiz = math.hypot(fx, fy)
+        max_horiz = min(fz * self._tan_tilt, math.sqrt(max(self._max_thrust**2 - fz * fz, 0.0)))
+        if horiz > max_horiz:
+            k = max_horiz / horiz
+            fx, fy = fx * k, fy * k
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        zx, zy, zz = fx / norm, fy / norm, fz / norm
+
+        # 2. desired attitude from thrust direction and yaw setpoint
+        yaw = s.yaw
+        self.yaw_setpoint = _wrap(self.yaw_setpoint + yaw_rate_des * dt)
+        lag = _wrap(self.yaw_setpoint - yaw)
+        if abs(lag) > 0.5:  # keep the setpoint within reach (anti-windup)
+            self.yaw_setpoint = _wrap(yaw + math.copysign(0.5, lag))
+        cx, cy = math.cos(self.yaw_setpoint), math.sin(self.yaw_setpoint)
+        # y_d = z_d x c / |.|, x_d = y_d x z_d, with c = (cx, cy, 0)
+        yx, yy, yz = -zz * cy, zz * cx, zx * cy - zy * cx
+        n = math.sqrt(yx * yx + yy * yy + yz * yz)
+        yx, yy, yz = yx / n, yy / n, yz / n
+        xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
+
+        r = s.rot  # row-major: r[3*i + j] = R[i][j]; body axes are the columns
+        # M = R_d^T R; e_R = 0.5 * vee(M - M^T)
+        rd = ((xx, yx, zx), (xy, yy, zy), (xz, yz, zz))  # rd[i][j] = R_d[i][j]
+
+        def m_ij(i: int, j: int) -> float:
+            return rd[0][i] * r[j] + rd[1][i] * r[3 + j] + rd[2][i] * r[6 + j]
+
+        erx = 0.5 * (m_ij(2, 1) - m_ij(1, 2))
+        ery = 0.5 * (m_ij(0, 2) - m_ij(2, 0))
+        erz = 0.5 * (m_ij(1, 0) - m_ij(0, 1))
+        mr = g.max_body_rate
+        wdx = min(max(-g.attitude_p * erx, -mr), mr)
+        wdy = min(max(-g.attitude_p * ery, -mr), mr)
+        wdz = -g.yaw_p * erz + yaw_rate_des
+
+        # 3. rate loop -> torques
+        wx, wy, wz = s.body_rates()
+        jx, jy, jz = p.inertia
+        tx = jx * g.rate_p * (wdx - wx) + (jz - jy) * wy * wz
+        ty = jy * g.rate_p * (wdy - wy) + (jx - jz) * wz * wx
+        tz = jz * g.yaw_rate_p * (wdz - wz) + (jy - jx) * wx * wy
+
+        # collective thrust: project the desired force on the current body z axis
+        thrust = fx * r[2] + fy * r[5] + fz * r[8]
+        thrust = min(max(thrust, 0.0), self._max_thrust)
+
+        # 4. mixer -> rpm (rpm^2 clipped at 0: propellers do not reverse)
+        out = []
+        for row in self._mixer:
+            w2 = row[0] * thrust + row[1] * tx + row[2] * ty + row[3] * tz
+            out.append(math.sqrt(w2) if w2 > 0.0 else 0.0)
+        return out

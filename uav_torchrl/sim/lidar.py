@@ -1,0 +1,146 @@
+"""Ray-cast LiDAR on PyBullet's ``rayTestBatch`` with a seedable noise model.
+
+A scan is a fixed pattern of ``channels x rays_per_channel`` unit directions in the body frame. Rays start
+at ``range_min`` (outside the drone's own body, so no self-hits) and end at ``range_max``. Out:
+
+- ``points`` (R, 3) float32 body-frame points with noise, zeros where there is no return;
+- ``mask`` (R,) bool, the ray returned something;
+- ``truth_points`` (R, 3) the noise-free hit points (zeros for misses) and ``truth_labels`` (R,) int64
+  from the body each ray hit: 0 background, 1 gate, 2 drone, -1 no hit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import pybullet as pb
+
+LABEL_NONE, LABEL_BACKGROUND, LABEL_GATE, LABEL_DRONE = -1, 0, 1, 2
+
+
+@dataclass
+class LidarNoiseParams:
+    """Range noise (Gaussian, m), dropout (a return lost) and spurious returns (a random range)."""
+
+    enabled: bool = True
+    range_sigma: float = 0.03
+    dropout: float = 0.01
+    spurious: float = 0.002
+
+    def __post_init__(self) -> None:
+        if self.range_sigma < 0:
+            raise ValueError(f"lidar.noise.range_sigma must be >= 0, got {self.range_sigma}")
+        for name in ("dropout", "spurious"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"lidar.noise.{name} must be a probability in [0, 1], got {getattr(self, name)}")
+
+
+@dataclass
+class LidarParams:
+    """Scan pattern (a forward-facing VLP-16-like pattern by default: 16 x 64 = 1,024 rays)."""
+
+    channels: int = 16
+    rays_per_channel: int = 64
+    vertical_fov_deg: tuple[float, float] = (-15.0, 15.0)
+    horizontal_fov_deg: float = 90.0  # centred on body +x
+    range_min: float = 0.3
+    range_max: float = 40.0
+    noise: LidarNoiseParams = field(default_factory=LidarNoiseParams)
+
+    def __post_init__(self) -> None:
+        if self.channels < 1 or self.rays_per_channel < 1:
+            raise ValueError(f"lidar needs >= 1 channel and ray per channel, got {self.channels} x {self.rays_per_channel}")
+        if not 0 < self.range_min < self.range_max:
+            raise ValueError(f"lidar ranges need 0 < range_min < range_max, got {self.range_min}, {self.range_max}")
+        if not 0 < self.horizontal_fov_deg <= 360:
+            raise ValueError(f"lidar.horizontal_fov_deg must be in (0, 360], got {self.horizontal_fov_deg}")
+        lo, hi = self.vertical_fov_deg
+        if not -90 <= lo <= hi <= 90:
+            raise ValueError(f"lidar.vertical_fov_deg must satisfy -90 <= low <= high <= 90, got {self.vertical_fov_deg}")
+
+    @property
+    def num_rays(self) -> int:
+        return self.channels * self.rays_per_channel
+
+
+def ray_directions(params: LidarParams) -> np.ndarray:
+    """(R, 3) unit ray directions in the body frame, channel-major (elevation, then azimuth)."""
+    lo, hi = np.radians(params.vertical_fov_deg)
+    elev = np.linspace(lo, hi, params.channels) if params.channels > 1 else np.array([0.5 * (lo + hi)])
+    fov = np.radians(params.horizontal_fov_deg)
+    if params.horizontal_fov_deg >= 360:
+        az = np.linspace(-np.pi, np.pi, params.rays_per_channel, endpoint=False)
+    else:
+        az = np.linspace(-fov / 2, fov / 2, params.rays_per_channel) if params.rays_per_channel > 1 else np.zeros(1)
+    e, a = np.meshgrid(elev, az, indexing="ij")
+    return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
+
+
+class LidarScan(NamedTuple):
+    points: np.ndarray  # (R, 3) float32, noisy, body frame
+    mask: np.ndarray  # (R,) bool
+    truth_points: np.ndarray  # (R, 3) float32, noise-free
+    truth_labels: np.ndarray  # (R,) int64
+
+
+class Lidar:
+    """Casts the scan pattern from a body pose. ``label_of_body`` maps PyBullet body ids to labels."""
+
+    def __init__(self, client: int, params: LidarParams, label_of_body: dict[int, int]):
+        self.client = client
+        self.params = params
+        self.dirs = ray_directions(params)
+        self._near = self.dirs * params.range_min
+        self._far = self.dirs * params.range_max
+        self.set_labels(label_of_body)
+
+    def set_labels(self, label_of_body: dict[int, int]) -> None:
+        size = max(label_of_body, default=0) + 2
+        table = np.full(size, LABEL_BACKGROUND, dtype=np.int64)
+        table[-1] = LABEL_NONE  # index -1: PyBullet's "no hit" body id
+        for body, label in label_of_body.items():
+            table[body] = label
+        self._label_table = table
+
+    def cast(self, pos, rot_rowmajor) -> tuple[np.ndarray, np.ndarray]:
+        """Hit distances (R,) in metres (``inf`` for misses) and hit body ids (R,) from one pose."""
+        rot = np.asarray(rot_rowmajor).reshape(3, 3)
+        p = np.asarray(pos)
+        start = self._near @ rot.T + p
+        end = self._far @ rot.T + p
+        # numpy arrays go in directly (``tolist`` costs more than the conversion inside PyBullet)
+        hits = pb.rayTestBatch(start, end, numThreads=1, physicsClientId=self.client)
+        body = np.array([h[0] for h in hits], dtype=np.int64)
+        frac = np.array([h[2] for h in hits])
+        lo, hi = self.params.range_min, self.params.range_max
+        dist = np.where(body >= 0, lo + frac * (hi - lo), np.inf)
+        return dist, body
+
+    def scan(self, pos, rot_rowmajor, rng: np.random.Generator) -> LidarScan:
+        dist, body = self.cast(pos, rot_rowmajor)
+        hit = body >= 0
+        truth_labels = self._label_table[np.where(hit, body, -1)]
+        truth_dist = np.where(hit, dist, 0.0)
+        truth_points = (self.dirs * truth_dist[:, None]).astype(np.float32)
+        noisy, mask = apply_range_noise(dist, self.params, rng)
+        points = (self.dirs * noisy[:, None]).astype(np.float32)
+        return LidarScan(points, mask, truth_points, truth_labels)
+
+
+def apply_range_noise(dist: np.ndarray, params: LidarParams, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Noisy ranges (0 where no return) and the return mask, from true distances (``inf`` = miss)."""
+    noise = params.noise
+    hit = np.isfinite(dist)
+    if not noise.enabled:
+        return np.where(hit, dist, 0.0), hit
+    n = dist.shape[0]
+    u = rng.random((3, n))
+    noisy = np.where(hit, dist + noise.range_sigma * rng.standard_normal(n), 0.0)
+    keep = hit & (u[0] >= noise.dropout)
+    spurious = u[1] < noise.spurious
+    noisy = np.where(spurious, params.range_min + u[2] * (params.range_max - params.range_min), noisy)
+    mask = keep | spurious
+    noisy = np.clip(np.where(mask, noisy, 0.0), 0.0, params.range_max)
+    return noisy, mask
