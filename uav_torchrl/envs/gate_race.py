@@ -37,6 +37,7 @@ from ..params import build
 from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams
 from ..sim.race import RaceProgress
 from ..sim.rival import RivalParams, SplinePilot, baseline_path, rival_start
+from ..sim.rival_flight import record_rival_flight
 from ..sim.track import Track, jitter_track
 from ..sim.world import RaceWorld
 from .config import EnvParams, TrackSource
@@ -87,6 +88,22 @@ class GateRaceEnv(gym.Env):
         self.progress: RaceProgress | None = None
         self.rival_progress: RaceProgress | None = None
         self.pilot: SplinePilot | None = None
+        self.rival_replay = self._rival_replays()
+        self.rival_flight = None
+        self._rival_step = 0
+
+    def _rival_replays(self) -> bool:
+        """Replay a recorded rival flight when it is the same in every episode (see ``sim/rival_flight.py``)."""
+        mode = self.rival_params.mode
+        fixed = (
+            self.tracks.fixed is not None
+            and self.params.gate_jitter.position_m == 0
+            and self.params.gate_jitter.yaw_deg == 0
+            and not self.params.world.wind.enabled
+        )
+        if mode == "replay" and not fixed:
+            raise ValueError("rival.mode=replay needs a fixed track: no gate jitter, no per-episode tracks, no wind")
+        return mode == "replay" or (mode == "auto" and fixed)
 
     # ---- reset ----------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -130,14 +147,23 @@ class GateRaceEnv(gym.Env):
         return pos, math.atan2(heading[1], heading[0]) + dyaw, k, True
 
     def _reset_rival(self, track: Track) -> None:
-        rp = self.rival_params
+        rp, p = self.rival_params, self.params
         start, yaw = rival_start(track, rp.start_offset)
+        self.world.reset_drone(1, start, yaw, spinning=start[2] > 0.3)
+        self.rival_progress = RaceProgress(track, rp.laps, self.physics_dt)
+        self._rival_step = 0
+        if self.rival_replay:
+            self.rival_flight = record_rival_flight(p.world, p.drone, p.controller, track, rp)
+            return
         key = (track, tuple(start), rp.laps)
         if key not in self._paths:
             self._paths = {key: baseline_path(track, start, yaw, rp.laps, rp)}  # keep the latest only
         self.pilot = SplinePilot(self._paths[key], rp)
-        self.world.reset_drone(1, start, yaw, spinning=start[2] > 0.3)
-        self.rival_progress = RaceProgress(track, rp.laps, self.physics_dt)
+
+    def _rival_done(self) -> bool:
+        if self.rival_replay:
+            return self._rival_step >= self.rival_flight.steps - 1
+        return self.world.rival_hit_gate() or self.t >= self.pilot.done_time
 
     # ---- step -----------------------------------------------------------------------------------
     def command_from_action(self, action: np.ndarray) -> tuple[tuple[float, float, float], float]:
@@ -162,9 +188,15 @@ class GateRaceEnv(gym.Env):
         world, rng = self.world, self.np_random
         commands = [self.command_from_action(action)]
         rival_active = len(world.drones) > 1 and world.active[1]
+        replay = None
         if len(world.drones) > 1:
-            commands.append(self.pilot.command(world.states[1], self.t) if rival_active else ((0.0, 0.0, 0.0), 0.0))
-        result = world.step(commands, rng)
+            if rival_active and not self.rival_replay:
+                commands.append(self.pilot.command(world.states[1], self.t))
+            else:
+                commands.append(((0.0, 0.0, 0.0), 0.0))
+                replay = (1, self.rival_flight, self._rival_step) if rival_active else None
+        result = world.step(commands, rng, replay=replay)
+        self._rival_step += result.substeps_run
         t0 = self.t
         self.t += result.substeps_run * self.physics_dt
         self.steps += 1
@@ -174,7 +206,7 @@ class GateRaceEnv(gym.Env):
         passed = self.progress.update(result.agent_positions, t0)
         if rival_active:
             self.rival_progress.update(result.rival_positions, t0)
-            if world.rival_hit_gate() or self.t >= self.pilot.done_time:
+            if self._rival_done():
                 world.park_drone(1)
 
         pos = np.asarray(world.states[0].pos)

@@ -105,19 +105,17 @@ class CascadedController:
         xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
 
         r = s.rot  # row-major: r[3*i + j] = R[i][j]; body axes are the columns
-        # M = R_d^T R; e_R = 0.5 * vee(M - M^T)
-        rd = ((xx, yx, zx), (xy, yy, zy), (xz, yz, zz))  # rd[i][j] = R_d[i][j]
-
-        def m_ij(i: int, j: int) -> float:
-            return rd[0][i] * r[j] + rd[1][i] * r[3 + j] + rd[2][i] * r[6 + j]
-
-        erx = 0.5 * (m_ij(2, 1) - m_ij(1, 2))
-        ery = 0.5 * (m_ij(0, 2) - m_ij(2, 0))
-        erz = 0.5 * (m_ij(1, 0) - m_ij(0, 1))
+        # e_R = 0.5 * vee(M - M^T) with M = R_d^T R, M[i][j] = x_d[i]-th column of R_d . column j of R
+        m21 = zx * r[1] + zy * r[4] + zz * r[7]
+        m12 = yx * r[2] + yy * r[5] + yz * r[8]
+        m02 = xx * r[2] + xy * r[5] + xz * r[8]
+        m20 = zx * r[0] + zy * r[3] + zz * r[6]
+        m10 = yx * r[0] + yy * r[3] + yz * r[6]
+        m01 = xx * r[1] + xy * r[4] + xz * r[7]
         mr = g.max_body_rate
-        wdx = min(max(-g.attitude_p * erx, -mr), mr)
-        wdy = min(max(-g.attitude_p * ery, -mr), mr)
-        wdz = -g.yaw_p * erz + yaw_rate_des
+        wdx = min(max(-0.5 * g.attitude_p * (m21 - m12), -mr), mr)
+        wdy = min(max(-0.5 * g.attitude_p * (m02 - m20), -mr), mr)
+        wdz = -0.5 * g.yaw_p * (m10 - m01) + yaw_rate_des
 
         # 3. rate loop -> torques
         wx, wy, wz = s.body_rates()

@@ -12,11 +12,13 @@ at ``range_min`` (outside the drone's own body, so no self-hits) and end at ``ra
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from operator import itemgetter
 from typing import NamedTuple
 
 import numpy as np
 import pybullet as pb
 
+_first, _third = itemgetter(0), itemgetter(2)
 LABEL_NONE, LABEL_BACKGROUND, LABEL_GATE, LABEL_DRONE = -1, 0, 1, 2
 
 
@@ -94,6 +96,7 @@ class Lidar:
         self.dirs = ray_directions(params)
         self._near = self.dirs * params.range_min
         self._far = self.dirs * params.range_max
+        self._dirs32 = self.dirs.astype(np.float32)
         self.set_labels(label_of_body)
 
     def set_labels(self, label_of_body: dict[int, int]) -> None:
@@ -112,8 +115,8 @@ class Lidar:
         end = self._far @ rot.T + p
         # numpy arrays go in directly (``tolist`` costs more than the conversion inside PyBullet)
         hits = pb.rayTestBatch(start, end, numThreads=1, physicsClientId=self.client)
-        body = np.array([h[0] for h in hits], dtype=np.int64)
-        frac = np.array([h[2] for h in hits])
+        body = np.fromiter(map(_first, hits), dtype=np.int64, count=len(hits))
+        frac = np.fromiter(map(_third, hits), dtype=np.float64, count=len(hits))
         lo, hi = self.params.range_min, self.params.range_max
         dist = np.where(body >= 0, lo + frac * (hi - lo), np.inf)
         return dist, body
@@ -121,11 +124,10 @@ class Lidar:
     def scan(self, pos, rot_rowmajor, rng: np.random.Generator) -> LidarScan:
         dist, body = self.cast(pos, rot_rowmajor)
         hit = body >= 0
-        truth_labels = self._label_table[np.where(hit, body, -1)]
-        truth_dist = np.where(hit, dist, 0.0)
-        truth_points = (self.dirs * truth_dist[:, None]).astype(np.float32)
+        truth_labels = self._label_table[body]  # body -1 (miss) indexes the table's last entry: LABEL_NONE
+        truth_points = self._dirs32 * np.where(hit, dist, 0.0).astype(np.float32)[:, None]
         noisy, mask = apply_range_noise(dist, self.params, rng)
-        points = (self.dirs * noisy[:, None]).astype(np.float32)
+        points = self._dirs32 * noisy.astype(np.float32)[:, None]
         return LidarScan(points, mask, truth_points, truth_labels)
 
 

@@ -23,9 +23,10 @@ class RivalParams:
     """Baseline planner limits and the rival's start."""
 
     enabled: bool = True
+    mode: str = "auto"  # live | replay | auto (replay when the rival's flight is the same every episode)
     max_speed: float = 10.0  # m/s
     max_accel: float = 5.0  # m/s^2
-    laps: int = 3  # laps the rival flies, then it leaves the field
+    laps: int = 2  # laps the rival flies, then it leaves the field
     start_offset: tuple[float, float, float] = (0.0, -2.0, 0.0)  # m from the agent's start, start-yaw frame
     position_gain: float = 2.0  # 1/s, pull towards the path
     yaw_gain: float = 3.0  # 1/s
@@ -33,6 +34,8 @@ class RivalParams:
     def __post_init__(self) -> None:
         if self.max_speed <= 0 or self.max_accel <= 0:
             raise ValueError(f"rival.max_speed and rival.max_accel must be > 0, got {self.max_speed}, {self.max_accel}")
+        if self.mode not in ("auto", "live", "replay"):
+            raise ValueError(f"rival.mode must be one of auto, live, replay; got {self.mode!r}")
         if self.laps < 1:
             raise ValueError(f"rival.laps must be >= 1, got {self.laps}")
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -39,17 +40,17 @@ class Gate:
     yaw_deg: float
     size: float
 
-    @property
+    @cached_property
     def centre(self) -> np.ndarray:
         return np.array([self.x, self.y, self.z])
 
-    @property
+    @cached_property
     def normal(self) -> np.ndarray:
         """Unit flight direction through the gate."""
         yaw = math.radians(self.yaw_deg)
         return np.array([math.cos(yaw), math.sin(yaw), 0.0])
 
-    @property
+    @cached_property
     def lateral(self) -> np.ndarray:
         """Unit vector in the gate plane pointing left of the flight direction."""
         yaw = math.radians(self.yaw_deg)
@@ -203,9 +204,9 @@ def gate_crossing(p0: np.ndarray, p1: np.ndarray, gate: Gate, margin: float = 0.
     point lies within ``size/2 - margin`` of the centre along both in-plane axes (lsy_drone_racing's rule).
     """
     c, n, lat = gate.centre, gate.normal, gate.lateral
-    d0 = (p0 - c) @ n
-    d1 = (p1 - c) @ n
-    hits = np.nonzero((d0 < 0.0) & (d1 >= 0.0))[0]
+    d0 = p0 @ n - c @ n
+    d1 = p1 @ n - c @ n
+    hits = np.flatnonzero((d0 < 0.0) & (d1 >= 0.0))
     half = 0.5 * gate.size - margin
     for k in hits:
         t = d0[k] / (d0[k] - d1[k])
@@ -213,3 +214,4 @@ def gate_crossing(p0: np.ndarray, p1: np.ndarray, gate: Gate, margin: float = 0.
         if abs(q @ lat) <= half and abs(q[2]) <= half:
             return int(k)
     return -1
+

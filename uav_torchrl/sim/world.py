@@ -125,6 +125,9 @@ class RaceWorld:
             quat = pb.getQuaternionFromEuler([0, 0, math.radians(g.yaw_deg)])
             pb.resetBasePositionAndOrientation(gid, [g.x, g.y, g.z], quat, physicsClientId=c)
         self.track = track
+        self._gate_centres = track.centres
+        w = self.params.gate_bar_width
+        self._gate_radius = max(math.hypot(g.size / 2 + w, g.size / 2 + w) for g in track.gates) + self.params.gate_depth
         labels = {self.ground_id: LABEL_BACKGROUND}
         labels.update({gid: LABEL_GATE for gid in self.gate_ids})
         labels.update({d.body_id: LABEL_DRONE for d in self.drones})
@@ -184,8 +187,38 @@ class RaceWorld:
             return label
         return None
 
-    def step(self, commands, rng: np.random.Generator | None = None) -> StepResult:
-        """Run one control period. ``commands[i] = (v_des_world (3,), yaw_rate)`` for each active drone."""
+    def _may_touch(self) -> bool:
+        """Can the agent touch anything within one control period? Else contact queries are skipped.
+
+        Conservative: the agent's reach is its speed plus full-thrust acceleration over the period plus
+        its body radius, and each obstacle's bounding sphere is tested (the rival's with its own reach).
+        """
+        dt = 1.0 / self.params.control_hz
+        agent = self.states[0]
+        p = self.drones[0].params
+        pos = np.asarray(agent.pos)
+
+        def reach(state) -> float:
+            speed = math.sqrt(sum(v * v for v in state.vel))
+            return speed * dt + 0.5 * p.thrust_to_weight * 9.81 * dt * dt + p.collision_radius + 0.05
+
+        r = reach(agent)
+        if self.airborne and pos[2] - r < 0.0:
+            return True
+        if float(np.min(np.linalg.norm(self._gate_centres - pos, axis=1))) < r + self._gate_radius:
+            return True
+        for i in range(1, len(self.drones)):
+            if self.active[i] and math.dist(agent.pos, self.states[i].pos) < r + reach(self.states[i]):
+                return True
+        return False
+
+    def step(self, commands, rng: np.random.Generator | None = None, replay=None, record: list | None = None) -> StepResult:
+        """Run one control period.
+
+        ``commands[i] = (v_des_world (3,), yaw_rate)`` for each simulated drone. ``replay = (i, flight,
+        first)`` moves drone ``i`` along a recorded ``RivalFlight`` from physics step ``first`` instead of
+        simulating it. ``record`` (a list) receives the agent's ``DroneState`` after every substep.
+        """
         k_sub = self.params.substeps
         n = len(self.drones)
         positions = np.empty((n, k_sub + 1, 3))
@@ -193,29 +226,50 @@ class RaceWorld:
             positions[i, 0] = self.states[i].pos
         if rng is not None:
             self._advance_gusts(rng, 1.0 / self.params.control_hz)
+        replayed = replay[0] if replay is not None and self.active[replay[0]] else -1
+        simulated = [i for i in range(n) if self.active[i] and i != replayed]
         contact = None
         run = 0
         c = self.client
-        active = [i for i in range(n) if self.active[i]]
+        check_contacts = self._may_touch()
         for k in range(k_sub):
-            for i in active:
+            for i in simulated:
                 v_des, yaw_rate = commands[i]
                 rpm = self.controllers[i].compute(self.states[i], v_des, yaw_rate)
                 self.drones[i].apply_motor_commands(rpm, self.states[i])
+            if replayed >= 0:
+                self._teleport(replayed, replay[1], replay[2] + k)
             pb.stepSimulation(physicsClientId=c)
             run = k + 1
-            for i in active:
-                self.states[i] = self.drones[i].read_state()
             for i in range(n):
+                if i in simulated:
+                    self.states[i] = self.drones[i].read_state()
                 positions[i, k + 1] = self.states[i].pos
+            if replayed >= 0:
+                positions[replayed, k + 1] = replay[1].pose(replay[2] + k + 1)[0]
+            if record is not None:
+                record.append(self.states[0])
             if not self.airborne and self.states[0].pos[2] > self._spawn_z + self.params.takeoff_height:
                 self.airborne = True
-            contact = self._agent_contact()
+            contact = self._agent_contact() if check_contacts else None
             if contact is not None:
                 break
+        if replayed >= 0:
+            self.states[replayed] = self._recorded_state(replay[1], replay[2] + run)
         agent = positions[0, : run + 1]
         rival = positions[1, : run + 1] if n > 1 else None
         return StepResult(agent, rival, contact, run)
+
+    def _teleport(self, i: int, flight, index: int) -> None:
+        pos, quat, vel, omega = flight.pose(index)
+        body, c = self.drones[i].body_id, self.client
+        pb.resetBasePositionAndOrientation(body, pos, quat, physicsClientId=c)
+        pb.resetBaseVelocity(body, vel, omega, physicsClientId=c)
+
+    @staticmethod
+    def _recorded_state(flight, index: int) -> DroneState:
+        pos, quat, vel, omega = flight.pose(index)
+        return DroneState(pos, quat, pb.getMatrixFromQuaternion(quat), vel, omega)
 
     def rival_hit_gate(self) -> bool:
         if len(self.drones) < 2 or not self.active[1]:

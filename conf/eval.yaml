@@ -1,0 +1,23 @@
+# uav-eval: evaluate a checkpoint (or checkpoint=baseline, the spline planner) over N episodes.
+# Writes <run>/eval.json and <run>/topdown.png.
+defaults:
+  - eval_schema
+  - env: race
+  - track: soccer_easy
+  - lidar: vlp16_front
+  - rival: spline
+  - reward: progress
+  - _self_
+
+seed: 0
+checkpoint: baseline
+episodes: 10
+record: false
+plot: true
+
+hydra:
+  run:
+    dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-eval
+  sweep:
+    dir: runs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-eval
+    subdir: ${hydra.job.num}

@@ -1,0 +1,6 @@
+# @package rival
+# No rival drone.
+defaults:
+  - spline
+  - _self_
+enabled: false

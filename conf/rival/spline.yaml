@@ -1,0 +1,10 @@
+# @package rival
+# The baseline racer (AirSim Drone Racing Lab style): a timed spline through the gate centres.
+enabled: true
+mode: auto                   # auto: replay a recorded flight when it is the same every episode; live | replay
+max_speed: 10.0              # m/s
+max_accel: 5.0               # m/s^2, tangential and centripetal together
+laps: 2                      # then it leaves the field
+start_offset: [0.0, -2.0, 0.0]  # m from the agent's start, in the start-yaw frame (x ahead, y left)
+position_gain: 2.0           # 1/s, pull back onto the path
+yaw_gain: 3.0                # 1/s

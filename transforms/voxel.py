@@ -1,0 +1,219 @@
+"""Voxel-grid downsampling of fixed-size, masked point clouds (batched, no loop over clouds)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite
+
+from ._base import CloudTransform, cloud_batch_shape, mask_spec, points_spec
+from ._sampling import farthest_point_sample, voxel_hash
+from ._checks import (
+    check_choice,
+    check_cloud,
+    check_int_at_least,
+    check_keys,
+    check_positive,
+    check_vector3,
+)
+
+__all__ = ["VoxelDownsample", "voxel_downsample"]
+
+SUBSAMPLE_MODES = ("fps", "random")
+
+
+def voxel_downsample(
+    points: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    voxel_size: float = 0.1,
+    max_points: int = 1024,
+    origin: tuple[float, float, float] | None = (0.0, 0.0, 0.0),
+    subsample: str = "fps",
+    seed: int = 0,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Average the valid points of each voxel; return a fixed number of centroids and a mask.
+
+    Args:
+        points: (..., N, 3) float tensor; any leading batch dims.
+        mask: (..., N) bool (True = valid point), or ``None`` for all valid.
+        voxel_size: edge of the cubic voxels (> 0), in the units of ``points``.
+        max_points: M, the fixed number of output points (>= 1).
+        origin: a grid corner. A fixed origin keeps the grid still from frame to frame. ``None``
+            anchors each cloud's grid at its min bound minus half a voxel, like Open3D's legacy
+            ``PointCloud.voxel_down_sample`` (whose centroids it then reproduces).
+        subsample: when a cloud has more than M occupied voxels, keep M of them by farthest-point
+            sampling (``"fps"``, started from the voxel with the lowest seeded hash) or by the M
+            lowest seeded hashes (``"random"``). Both are deterministic for a fixed seed and
+            independent of batching.
+        seed: seed of the subsample.
+
+    Returns:
+        ``(points_ds, mask_ds)`` of shapes (..., M, 3) and (..., M): centroids in ascending voxel-key
+        order (x-major), padded with zeros and ``mask_ds == False`` when fewer than M voxels.
+    """
+    voxel_size = check_positive("voxel_size", voxel_size)
+    m = check_int_at_least("max_points", max_points, 1)
+    check_choice("subsample", subsample, SUBSAMPLE_MODES)
+    origin = check_vector3("origin", origin, allow_none=True)
+    seed = check_int_at_least("seed", seed, 0)
+    mask = check_cloud(points, mask)
+
+    batch, n = points.shape[:-2], points.shape[-2]
+    b = math.prod(batch)
+    dev, dt = points.device, points.dtype
+    out = torch.zeros(b, m, 3, dtype=dt, device=dev)
+    out_mask = torch.zeros(b, m, dtype=torch.bool, device=dev)
+
+    def _shaped():
+        return out.reshape(*batch, m, 3), out_mask.reshape(*batch, m)
+
+    if b == 0 or n == 0:
+        return _shaped()
+    pts = points.reshape(b, n, 3)
+    valid = mask.reshape(b, n)
+    all_valid = bool(valid.all())
+    if not all_valid and not bool(valid.any()):
+        return _shaped()
+
+    if origin is None:  # Open3D: min bound - half a voxel, per cloud
+        lo = pts.amin(dim=1) if all_valid else torch.where(valid.unsqueeze(-1), pts, math.inf).amin(dim=1)
+        lo = torch.where(torch.isfinite(lo), lo, 0.0) - voxel_size * 0.5
+        rel = pts - lo.unsqueeze(1)
+    else:
+        rel = pts - torch.tensor(origin, dtype=dt, device=dev)
+    if not all_valid:  # masked-out entries may hold anything: park them on cell 0 (dropped below)
+        rel = torch.where(valid.unsqueeze(-1), rel, 0.0)
+    fcoords = torch.floor(rel / voxel_size)
+    span = float(fcoords.abs().max())
+    if span >= 2.0**31:
+        raise ValueError(
+            f"voxel_size={voxel_size} is too small for clouds spanning {span * voxel_size:.3g} units from "
+            f"the grid origin (over 2**31 voxels per axis); use a larger voxel_size"
+        )
+    coords = fcoords.long().reshape(b * n, 3)
+
+    # One linear key per (cloud, voxel): cloud-major, then x, y, z. Invalid points get the key
+    # b * cells, larger than every real key, so they form the last unique key, which is dropped.
+    cmin = coords.amin(dim=0)
+    c = coords - cmin
+    dims = [int(v) + 1 for v in c.amax(dim=0).tolist()]
+    cells = dims[0] * dims[1] * dims[2]
+    if (b + 1) * cells >= 2**62:
+        raise ValueError(
+            f"voxel_size={voxel_size} gives {b} x {cells} voxel keys, more than int64 holds; "
+            f"use a larger voxel_size or smaller batches"
+        )
+    cloud = torch.arange(b, device=dev).repeat_interleave(n)
+    key = ((cloud * dims[0] + c[:, 0]) * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
+    if not all_valid:
+        key = torch.where(valid.reshape(-1), key, b * cells)
+    ukey, inv = torch.unique(key, sorted=True, return_inverse=True)
+    counts = torch.bincount(inv, minlength=ukey.numel()).to(dt)
+    sums = torch.zeros(ukey.numel(), 3, dtype=dt, device=dev).index_add_(0, inv, pts.reshape(b * n, 3))
+    if not all_valid:
+        ukey, counts, sums = ukey[:-1], counts[:-1], sums[:-1]
+    cent = sums / counts.unsqueeze(1)
+    v = ukey.numel()
+
+    vb = torch.div(ukey, cells, rounding_mode="floor")  # cloud of each voxel
+    nb = torch.bincount(vb, minlength=b)
+    rank = torch.arange(v, device=dev) - (torch.cumsum(nb, 0) - nb)[vb]
+    over = nb > m
+    if not bool(over.any()):
+        out[vb, rank] = cent
+        out_mask[vb, rank] = True
+        return _shaped()
+    fit = ~over[vb]
+    out[vb[fit], rank[fit]] = cent[fit]
+    out_mask[vb[fit], rank[fit]] = True
+
+    # Clouds with more than M voxels: pad their voxels to (K, Vmax) and subsample all at once.
+    big = over.nonzero().squeeze(1)
+    row = torch.full((b,), -1, dtype=torch.long, device=dev)
+    row[big] = torch.arange(big.numel(), device=dev)
+    sel = ~fit
+    r, q = row[vb[sel]], rank[sel]
+    k, vmax = big.numel(), int(nb[big].max())
+    padded = torch.zeros(k, vmax, 3, dtype=dt, device=dev)
+    padded[r, q] = cent[sel]
+    occupied = torch.zeros(k, vmax, dtype=torch.bool, device=dev)
+    occupied[r, q] = True
+    rest = ukey[sel]
+    ijk = torch.empty(rest.numel(), 3, dtype=torch.long, device=dev)
+    for d in (2, 1, 0):  # decode the key back to grid coords (relative to this cloud's origin)
+        ijk[:, d] = rest % dims[d] + cmin[d]
+        rest = torch.div(rest, dims[d], rounding_mode="floor")
+    score = torch.full((k, vmax), 2**40, dtype=torch.long, device=dev)
+    score[r, q] = voxel_hash(ijk, seed)
+    if subsample == "fps":
+        idx = farthest_point_sample(padded, occupied, m, score.argmin(dim=1))
+    else:
+        idx = torch.sort(score, dim=1, stable=True).indices[:, :m]
+    idx = idx.sort(dim=1).values  # keep voxel-key order
+    out[big] = padded.gather(1, idx.unsqueeze(-1).expand(-1, -1, 3))
+    out_mask[big] = True
+    return _shaped()
+
+
+class VoxelDownsample(CloudTransform):
+    """Voxel-grid downsampling to a fixed number of points (TorchRL transform).
+
+    In: ``in_keys = [points, mask]``, default ``[("lidar", "points"), ("lidar", "mask")]``, of shapes
+    (..., N, 3) float and (..., N) bool. Out: ``out_keys = [points_ds, mask_ds]``, default
+    ``[("lidar", "points_ds"), ("lidar", "mask_ds")]``, of shapes (..., M, 3) and (..., M) with
+    M = ``max_points``: the centroid of the valid points of each occupied voxel, zero-padded with
+    ``mask_ds == False``, subsampled deterministically when more than M voxels are occupied.
+    See :func:`voxel_downsample` for the arguments. Runs on step, reset and ``forward``; the new
+    keys get an ``Unbounded`` (points) and a bool ``Binary`` (mask) spec with the parent's batch dims.
+    """
+
+    def __init__(
+        self,
+        voxel_size: float,
+        max_points: int,
+        in_keys=None,
+        out_keys=None,
+        origin: tuple[float, float, float] | None = (0.0, 0.0, 0.0),
+        subsample: str = "fps",
+        seed: int = 0,
+    ):
+        self.voxel_size = check_positive("voxel_size", voxel_size)
+        self.max_points = check_int_at_least("max_points", max_points, 1)
+        self.subsample = check_choice("subsample", subsample, SUBSAMPLE_MODES)
+        self.origin = check_vector3("origin", origin, allow_none=True)
+        self.seed = check_int_at_least("seed", seed, 0)
+        if in_keys is None:
+            in_keys = [("lidar", "points"), ("lidar", "mask")]
+        if out_keys is None:
+            out_keys = [("lidar", "points_ds"), ("lidar", "mask_ds")]
+        in_keys = check_keys("in_keys", in_keys, 2)
+        out_keys = check_keys("out_keys", out_keys, 2)
+        super().__init__(in_keys=in_keys, out_keys=out_keys)
+
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        points = self._get(tensordict, self.in_keys[0])
+        if points is None:
+            return tensordict
+        mask = self._get(tensordict, self.in_keys[1])
+        pts, msk = voxel_downsample(
+            points, mask, self.voxel_size, self.max_points, self.origin, self.subsample, self.seed
+        )
+        tensordict.set(self.out_keys[0], pts)
+        tensordict.set(self.out_keys[1], msk)
+        return tensordict
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        spec = self._in_spec(observation_spec, self.in_keys[0])
+        batch = cloud_batch_shape(spec, self.in_keys[0], type(self).__name__)
+        m = self.max_points
+        observation_spec[self.out_keys[0]] = points_spec((*batch, m, 3), spec.dtype, spec.device)
+        observation_spec[self.out_keys[1]] = mask_spec((*batch, m), spec.device)
+        return observation_spec
+
+    def extra_repr(self) -> str:
+        return (
+            f"voxel_size={self.voxel_size}, max_points={self.max_points}, origin={self.origin}, "
+            f"subsample={self.subsample!r}, seed={self.seed}"
+        )

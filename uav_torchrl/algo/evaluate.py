@@ -1,0 +1,111 @@
+"""Evaluation rollouts on the Gymnasium env and their summary (the fields of ``eval.json``)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from ..envs.gate_race import GateRaceEnv
+
+
+class Policy(Protocol):
+    """``reset()`` after each ``env.reset``; ``__call__(obs) -> action (4,)``."""
+
+    def reset(self) -> None: ...
+
+    def __call__(self, obs) -> np.ndarray: ...
+
+
+@dataclass
+class EpisodeResult:
+    """What one evaluation episode did; ``path`` and ``rival_path`` are (T, 3) world positions."""
+
+    seed: int
+    steps: int
+    sim_time_s: float
+    episode_return: float
+    gates_passed: int
+    completed: bool
+    crashed: bool
+    crash_cause: str
+    lost: bool
+    truncated: bool
+    lap_time_s: float  # first lap, NaN when no lap was completed
+    rival_lap_time_s: float  # the rival's first lap in the same episode, NaN if none
+    path: np.ndarray = field(repr=False)
+    rival_path: np.ndarray = field(repr=False)
+
+    def to_json(self) -> dict:
+        out = {k: v for k, v in self.__dict__.items() if k not in ("path", "rival_path")}
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
+
+
+def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[dict], None] | None = None) -> EpisodeResult:
+    """Roll out one episode from ``env.reset(seed=seed)``; ``on_step(info)`` is called after every step."""
+    obs, info = env.reset(seed=seed)
+    policy.reset()
+    path, rival_path = [info["position"]], [info["rival_position"]]
+    total, steps = 0.0, 0
+    lap_time = math.nan
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        total += reward
+        steps += 1
+        path.append(info["position"])
+        rival_path.append(info["rival_position"])
+        if math.isnan(lap_time) and not math.isnan(info["lap_time_s"]):
+            lap_time = info["lap_time_s"]
+        if on_step is not None:
+            on_step(info)
+        if terminated or truncated:
+            break
+    unwrapped = env.unwrapped
+    return EpisodeResult(
+        seed=seed,
+        steps=steps,
+        sim_time_s=float(info["sim_time_s"]),
+        episode_return=float(total),
+        gates_passed=int(info["gates_passed"]),
+        completed=bool(unwrapped.progress.finished and not info["crashed"]),
+        crashed=bool(info["crashed"]),
+        crash_cause=str(info["crash_cause"]),
+        lost=bool(info["lost"]),
+        truncated=bool(truncated),
+        lap_time_s=float(lap_time),
+        rival_lap_time_s=float(info["rival_lap_time_s"]),
+        path=np.asarray(path),
+        rival_path=np.asarray(rival_path),
+    )
+
+
+def _median(values) -> float | None:
+    vals = [v for v in values if not math.isnan(v)]
+    return float(np.median(vals)) if vals else None
+
+
+def summarize(results: list[EpisodeResult], checkpoint: str, seed: int, baseline_is_self: bool) -> dict:
+    """The ``eval.json`` summary. ``baseline_is_self``: the policy is the baseline (its own laps are the reference)."""
+    n = len(results)
+    baseline = [r.lap_time_s if baseline_is_self else r.rival_lap_time_s for r in results]
+    lap = _median(r.lap_time_s for r in results if r.completed)
+    base = _median(baseline)
+    return {
+        "episodes": n,
+        "completion_rate": sum(r.completed for r in results) / n,
+        "gates_passed_mean": float(np.mean([r.gates_passed for r in results])),
+        "collision_rate": sum(r.crashed for r in results) / n,
+        "collisions_by_cause": {c: sum(r.crash_cause == c for r in results) for c in ("gate", "ground", "drone")},
+        "lost_rate": sum(r.lost for r in results) / n,
+        "lap_time_median_s": lap,
+        "baseline_lap_time_median_s": base,
+        "lap_time_ratio_to_baseline": (lap / base) if lap and base else None,
+        "return_mean": float(np.mean([r.episode_return for r in results])),
+        "seed": seed,
+        "checkpoint": checkpoint,
+        "evaluated_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "per_episode": [r.to_json() for r in results],
+    }

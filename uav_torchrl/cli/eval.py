@@ -1,0 +1,87 @@
+"""``uav-eval``: fly N evaluation episodes and write ``eval.json`` and a top-down PNG in the run folder.
+
+    uav-eval checkpoint=baseline episodes=5 track=soccer_medium
+
+``checkpoint=baseline`` flies the rival's spline planner on the agent's drone; the rival itself is then
+switched off (it would fly the same line) and the baseline lap time is the planner's own.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+from tqdm import tqdm
+
+from ..algo.evaluate import run_episode, summarize
+from ..envs.baseline import BaselinePolicy
+from ..envs.gate_race import GateRaceEnv
+from ..logging.files import atomic_write_json
+from ..logging.plots import plot_topdown
+from ..params import to_dict
+from .app import CONFIG_PATH, clean_errors, run_dir
+from .schema import EvalConfig, validate
+
+
+def make_policy(checkpoint: str, env: GateRaceEnv):
+    if checkpoint == "baseline":
+        return BaselinePolicy(env)
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {checkpoint!r} is not a file (use checkpoint=baseline for the planner)")
+    raise ValueError(f"checkpoint {checkpoint!r}: loading trained policies needs uav_torchrl.algo (training issue)")
+
+
+def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
+    """Run the evaluation described by ``cfg`` and write its artefacts into ``out_dir``."""
+    is_baseline = cfg.checkpoint == "baseline"
+    rival = to_dict(cfg.rival)
+    if is_baseline:
+        rival["enabled"] = False
+    env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
+    policy = make_policy(cfg.checkpoint, env)
+    results = []
+    frames, start = 0, time.perf_counter()
+    bar = tqdm(range(cfg.episodes), desc="eval", unit="ep")
+    for i in bar:
+        result = run_episode(env, policy, seed=cfg.seed + i)
+        results.append(result)
+        frames += result.steps
+        done = sum(r.completed for r in results)
+        bar.set_postfix(gates=result.gates_passed, laps=f"{done}/{len(results)}", fps=f"{frames / (time.perf_counter() - start):.0f}")
+    summary = summarize(results, cfg.checkpoint, cfg.seed, baseline_is_self=is_baseline)
+    summary["track"] = env.track.name
+    atomic_write_json(out_dir / "eval.json", summary)
+    if cfg.plot:
+        lap = summary["lap_time_median_s"]
+        title = f"{env.track.name}: {cfg.checkpoint}, {summary['completion_rate']:.0%} laps" + (
+            f", median lap {lap:.2f} s" if lap else ""
+        )
+        plot_topdown(env.track, [r.path for r in results], out_dir / "topdown.png", [r.rival_path for r in results], title=title)
+    env.close()
+    return summary
+
+
+def format_summary(summary: dict) -> str:
+    def fmt(v):
+        return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else (f"{v:.3f}" if isinstance(v, float) else str(v))
+
+    keys = ("episodes", "completion_rate", "gates_passed_mean", "collision_rate", "lap_time_median_s", "baseline_lap_time_median_s")
+    return "\n".join(f"{k:>28}: {fmt(summary[k])}" for k in keys)
+
+
+@hydra.main(version_base=None, config_path=CONFIG_PATH, config_name="eval")
+@clean_errors
+def main(cfg: DictConfig) -> None:
+    params = validate(cfg, EvalConfig)
+    out = run_dir()
+    summary = evaluate(params, out)
+    print(format_summary(summary))
+    print(f"wrote {out / 'eval.json'}")
+
+
+if __name__ == "__main__":
+    main()

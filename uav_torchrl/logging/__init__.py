@@ -1,0 +1,1 @@
+"""Run artefacts: atomic files, plots (and, later, MCAP episodes and metrics)."""

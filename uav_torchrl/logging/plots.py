@@ -1,0 +1,60 @@
+"""Pictures of runs: a top-down view of the pitch, the gates and the flown paths."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..sim.track import Track  # noqa: E402
+from .files import atomic_write_bytes  # noqa: E402
+
+
+def plot_topdown(
+    track: Track,
+    paths: Sequence[np.ndarray],
+    out: str | Path,
+    rival_paths: Sequence[np.ndarray] = (),
+    field_size: tuple[float, float] = (105.0, 68.0),
+    title: str = "",
+    labels: Sequence[str] | None = None,
+) -> Path:
+    """Save a PNG: pitch outline, gates (bar across the opening, arrow = flight direction, index), paths."""
+    fig, ax = plt.subplots(figsize=(10, 6.8), dpi=110)
+    fx, fy = field_size
+    ax.add_patch(plt.Rectangle((-fx / 2, -fy / 2), fx, fy, fill=True, color="#e8f4e4", zorder=0))
+    ax.plot([0, 0], [-fy / 2, fy / 2], color="white", lw=2, zorder=1)
+    ax.add_patch(plt.Circle((0, 0), 9.15, fill=False, color="white", lw=2, zorder=1))
+    for i, g in enumerate(track.gates):
+        half = 0.5 * g.size * g.lateral
+        a, b = g.centre - half, g.centre + half
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="#d35400", lw=3, zorder=3)
+        ax.arrow(g.x, g.y, 1.5 * g.normal[0], 1.5 * g.normal[1], head_width=0.6, color="#d35400", zorder=3)
+        ax.annotate(str(i), (g.x, g.y), textcoords="offset points", xytext=(6, 6), fontsize=8, color="#7f3000")
+    sx, sy = track.start[:2]
+    ax.plot(sx, sy, marker="s", color="black", zorder=4, label="start")
+    for k, path in enumerate(paths):
+        label = labels[k] if labels else ("drone" if k == 0 else None)
+        ax.plot(path[:, 0], path[:, 1], color="#c0392b", lw=1.2, alpha=0.8, zorder=2, label=label)
+    for k, path in enumerate(rival_paths):
+        ok = np.isfinite(path).all(axis=1) & (np.abs(path[:, 0]) < 500)
+        if ok.any():
+            ax.plot(path[ok, 0], path[ok, 1], color="#2e86c1", lw=1.0, ls="--", alpha=0.7, zorder=2,
+                    label="rival" if k == 0 else None)
+    ax.set_aspect("equal")
+    ax.set_xlim(-fx / 2 - 2, fx / 2 + 2)
+    ax.set_ylim(-fy / 2 - 2, fy / 2 + 2)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"{track.name}: top-down view")
+    ax.legend(loc="upper right", fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write_bytes(out, buf.getvalue())
