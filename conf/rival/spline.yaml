@@ -6,5 +6,6 @@ max_speed: 10.0              # m/s
 max_accel: 5.0               # m/s^2, tangential and centripetal together
 laps: 2                      # then it leaves the field
 start_offset: [0.0, -2.0, 0.0]  # m from the agent's start, in the start-yaw frame (x ahead, y left)
-position_gain: 2.0           # 1/s, pull back onto the path
+position_gain: 3.0           # 1/s, pull back onto the path
+lookahead_s: 0.25            # s, velocity feed-forward look-ahead (the velocity loop's lag)
 yaw_gain: 3.0                # 1/s

@@ -10,6 +10,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from ..envs.gate_race import GateRaceEnv
+from ..sim.track import Track
 
 
 class Policy(Protocol):
@@ -38,9 +39,10 @@ class EpisodeResult:
     rival_lap_time_s: float  # the rival's first lap in the same episode, NaN if none
     path: np.ndarray = field(repr=False)
     rival_path: np.ndarray = field(repr=False)
+    track: Track = field(repr=False, default=None)
 
     def to_json(self) -> dict:
-        out = {k: v for k, v in self.__dict__.items() if k not in ("path", "rival_path")}
+        out = {k: v for k, v in self.__dict__.items() if k not in ("path", "rival_path", "track")}
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
 
 
@@ -48,7 +50,8 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
     """Roll out one episode from ``env.reset(seed=seed)``; ``on_step(info)`` is called after every step."""
     obs, info = env.reset(seed=seed)
     policy.reset()
-    path, rival_path = [info["position"]], [info["rival_position"]]
+    no_rival = np.full(3, np.nan)
+    path, rival_path = [info["position"]], [info.get("rival_position", no_rival)]
     total, steps = 0.0, 0
     lap_time = math.nan
     while True:
@@ -56,8 +59,8 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
         total += reward
         steps += 1
         path.append(info["position"])
-        rival_path.append(info["rival_position"])
-        if math.isnan(lap_time) and not math.isnan(info["lap_time_s"]):
+        rival_path.append(info.get("rival_position", no_rival))
+        if math.isnan(lap_time) and "lap_time_s" in info:
             lap_time = info["lap_time_s"]
         if on_step is not None:
             on_step(info)
@@ -76,9 +79,10 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
         lost=bool(info["lost"]),
         truncated=bool(truncated),
         lap_time_s=float(lap_time),
-        rival_lap_time_s=float(info["rival_lap_time_s"]),
+        rival_lap_time_s=float(info.get("rival_lap_time_s", math.nan)),
         path=np.asarray(path),
         rival_path=np.asarray(rival_path),
+        track=unwrapped.track,
     )
 
 

@@ -60,7 +60,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         title = f"{env.track.name}: {cfg.checkpoint}, {summary['completion_rate']:.0%} laps" + (
             f", median lap {lap:.2f} s" if lap else ""
         )
-        plot_topdown(env.track, [r.path for r in results], out_dir / "topdown.png", [r.rival_path for r in results], title=title)
+        shown = [r for r in results if r.track == env.track]  # per-episode tracks: the last track's episodes
+        plot_topdown(env.track, [r.path for r in shown], out_dir / "topdown.png", [r.rival_path for r in shown], title=title)
     env.close()
     return summary
 

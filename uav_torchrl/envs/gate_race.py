@@ -19,9 +19,9 @@ Termination
     of sim time (300 s, the paper's timer) or ``env.max_steps``.
 Info (every step)
     ``truth_points`` (R, 3), ``truth_labels`` (R,) (0 background, 1 gate, 2 drone, -1 no hit),
-    ``gates_passed``, ``next_gate``, ``lap_time_s`` (NaN except at the step a lap completes), ``crashed``,
-    ``crash_cause`` ("", "gate", "ground", "drone"), ``lost``, ``sim_time_s``, ``position`` (world),
-    ``rival_position``, ``rival_gates_passed``, ``rival_lap_time_s`` (its first lap, NaN before).
+    ``gates_passed``, ``next_gate``, ``crashed``, ``crash_cause`` ("", "gate", "ground", "drone"), ``lost``,
+    ``sim_time_s``, ``position`` (world), the reward terms; ``lap_time_s`` only at the step a lap completes;
+    with a rival ``rival_position``, ``rival_gates_passed`` and, once it has a lap, ``rival_lap_time_s``.
 """
 
 from __future__ import annotations
@@ -263,23 +263,23 @@ class GateRaceEnv(gym.Env):
 
     def _info_base(self) -> dict:
         world = self.world
-        rival = world.states[1].pos if len(world.drones) > 1 else (np.nan,) * 3
-        rival_laps = self.rival_progress.lap_times if self.rival_progress is not None and self.rival_params.enabled else []
-        return {
+        info = {
             "gates_passed": self.progress.gates_passed,
             "next_gate": self.progress.next_gate,
-            "lap_time_s": math.nan,
             "crashed": False,
             "crash_cause": "",
             "lost": False,
             "sim_time_s": self.t,
             "position": np.asarray(world.states[0].pos, dtype=np.float64),
-            "rival_position": np.asarray(rival, dtype=np.float64),
-            "rival_gates_passed": self.rival_progress.gates_passed if rival_laps is not None and self.rival_progress else 0,
-            "rival_lap_time_s": rival_laps[0] if rival_laps else math.nan,
             "reward_terms": dict.fromkeys(TERMS, 0.0),
             "reward_sums": dict(self.reward_sums),
         }
+        if self.rival_params.enabled:
+            info["rival_position"] = np.asarray(world.states[1].pos, dtype=np.float64)
+            info["rival_gates_passed"] = self.rival_progress.gates_passed
+            if self.rival_progress.lap_times:
+                info["rival_lap_time_s"] = self.rival_progress.lap_times[0]
+        return info
 
     def close(self) -> None:
         self.world.close()

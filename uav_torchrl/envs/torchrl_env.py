@@ -15,7 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Categorical, Composite, Unbounded
+from torchrl.data import Composite, Unbounded
 from torchrl.envs import (
     Compose,
     DTypeCastTransform,
@@ -44,6 +44,8 @@ RACE_KEYS = {  # info key -> (dtype, shape)
     "rival_gates_passed": (torch.int64, ()),
     "rival_lap_time_s": (torch.float32, ()),
 }
+
+MISSING = {"lap_time_s": np.nan, "rival_lap_time_s": np.nan, "rival_position": np.nan}  # info keys that come and go
 
 
 def plain(cfg: Any) -> Any:
@@ -76,13 +78,14 @@ class RaceInfoReader(BaseInfoDictReader):
         if truth:
             spec["truth"] = Composite(
                 points=Unbounded((num_rays, 3), dtype=torch.float32),
-                labels=Categorical(4, (num_rays,), dtype=torch.int64),
+                labels=Unbounded((num_rays,), dtype=torch.int64),  # -1 no hit, 0 background, 1 gate, 2 drone
             )
         self._spec = Composite(spec)
 
     def __call__(self, info: dict, tensordict: TensorDictBase) -> TensorDictBase:
-        for key, (dtype, _) in RACE_KEYS.items():
-            tensordict.set(("race", key), torch.as_tensor(np.asarray(info[key]), dtype=dtype))
+        for key, (dtype, shape) in RACE_KEYS.items():
+            value = info.get(key, MISSING.get(key, 0))
+            tensordict.set(("race", key), torch.as_tensor(np.broadcast_to(value, shape), dtype=dtype))
         for name, value in info["reward_terms"].items():
             tensordict.set(("reward_terms", name), torch.tensor(value, dtype=torch.float32))
         if self.truth:

@@ -75,19 +75,23 @@ class CascadedController:
         # 1. velocity loop -> desired force (world), with drag feed-forward
         ex, ey, ez = v_des[0] - v[0], v_des[1] - v[1], v_des[2] - v[2]
         it = self.integral
-        lim = g.integral_limit
-        it[0] = min(max(it[0] + g.velocity_i * ex * dt, -lim), lim)
-        it[1] = min(max(it[1] + g.velocity_i * ey * dt, -lim), lim)
-        it[2] = min(max(it[2] + g.velocity_i * ez * dt, -lim), lim)
         fx = m * (g.velocity_p * ex + it[0]) + p.drag_xy * v[0]
         fy = m * (g.velocity_p * ey + it[1]) + p.drag_xy * v[1]
-        fz = m * (g.vertical_p * ez + it[2] + GRAVITY) + p.drag_z * v[2]
-        fz = min(max(fz, 0.1 * p.weight), self._max_thrust)
+        fz_raw = m * (g.vertical_p * ez + it[2] + GRAVITY) + p.drag_z * v[2]
+        fz = min(max(fz_raw, 0.1 * p.weight), self._max_thrust)
         horiz = math.hypot(fx, fy)
         max_horiz = min(fz * self._tan_tilt, math.sqrt(max(self._max_thrust**2 - fz * fz, 0.0)))
-        if horiz > max_horiz:
+        saturated = horiz > max_horiz
+        if saturated:
             k = max_horiz / horiz
             fx, fy = fx * k, fy * k
+        # conditional integration (anti-windup): no integrating while the thrust vector is at its limits
+        lim, ki = g.integral_limit, g.velocity_i * dt
+        if not saturated:
+            it[0] = min(max(it[0] + ki * ex, -lim), lim)
+            it[1] = min(max(it[1] + ki * ey, -lim), lim)
+        if fz == fz_raw:
+            it[2] = min(max(it[2] + ki * ez, -lim), lim)
         norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         zx, zy, zz = fx / norm, fy / norm, fz / norm
 

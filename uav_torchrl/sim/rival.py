@@ -4,7 +4,8 @@ As in the AirSim Drone Racing Lab's baseline, the path is a smooth spline (centr
 from the start through every gate centre, lap after lap, timed so that speed stays within ``max_speed``
 and acceleration (tangential and centripetal together) within ``max_accel``. ``SplinePilot`` turns the
 timed path into the velocity + yaw-rate commands that the cascaded controller takes: the path velocity as
-feed-forward plus a proportional pull back onto the path.
+feed-forward (taken ``lookahead_s`` ahead to make up for the velocity loop's lag) plus a proportional
+pull back onto the path.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ class RivalParams:
     max_accel: float = 5.0  # m/s^2
     laps: int = 2  # laps the rival flies, then it leaves the field
     start_offset: tuple[float, float, float] = (0.0, -2.0, 0.0)  # m from the agent's start, start-yaw frame
-    position_gain: float = 2.0  # 1/s, pull towards the path
+    position_gain: float = 3.0  # 1/s, pull towards the path
+    lookahead_s: float = 0.25  # s: velocity feed-forward taken this far ahead (~ the velocity loop's lag)
     yaw_gain: float = 3.0  # 1/s
 
     def __post_init__(self) -> None:
@@ -139,7 +141,8 @@ class SplinePilot:
         self.params = params
 
     def command(self, state: DroneState, t: float) -> tuple[tuple[float, float, float], float]:
-        pos_ref, vel_ref = self.path.sample(t)
+        pos_ref, _ = self.path.sample(t)
+        _, vel_ref = self.path.sample(t + self.params.lookahead_s)
         v = vel_ref + self.params.position_gain * (pos_ref - np.asarray(state.pos))
         speed = float(np.linalg.norm(v))
         limit = self.params.max_speed * 1.2

@@ -1,0 +1,70 @@
+"""The Hydra entry points run for real: uav-eval with the baseline, bad overrides, configs = code defaults."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from uav_torchrl.envs.config import CONF_DIR, EnvParams
+from uav_torchrl.envs.reward import RewardParams
+from uav_torchrl.params import to_dict
+from uav_torchrl.sim.lidar import LidarParams
+from uav_torchrl.sim.rival import RivalParams
+
+EVAL_FIELDS = {
+    "episodes", "completion_rate", "gates_passed_mean", "collision_rate", "lap_time_median_s",
+    "baseline_lap_time_median_s", "seed", "checkpoint",
+}
+
+
+def run_cli(module: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", module, *overrides], cwd=cwd, capture_output=True, text=True, timeout=300
+    )
+
+
+def test_eval_baseline_completes_a_lap_of_soccer_easy(tmp_path):
+    out = tmp_path / "run"
+    proc = run_cli("uav_torchrl.cli.eval", "checkpoint=baseline", "episodes=1", f"hydra.run.dir={out}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads((out / "eval.json").read_text())
+    assert EVAL_FIELDS <= set(summary)
+    assert summary["completion_rate"] == 1.0 and summary["collision_rate"] == 0.0
+    assert summary["gates_passed_mean"] == 12
+    assert 10 < summary["lap_time_median_s"] < 30
+    assert summary["baseline_lap_time_median_s"] == summary["lap_time_median_s"]
+    assert (out / "topdown.png").stat().st_size > 10_000
+
+
+def test_bad_overrides_fail_before_any_work(tmp_path):
+    bad_value = run_cli("uav_torchrl.cli.eval", "env.spawn=sideways", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
+    assert bad_value.returncode == 2 and "env.spawn must be one of" in bad_value.stderr
+    bad_key = run_cli("uav_torchrl.cli.eval", "env.not_a_key=1", f"hydra.run.dir={tmp_path / 'b'}", cwd=tmp_path)
+    assert bad_key.returncode != 0 and "not_a_key" in bad_key.stderr
+    bad_type = run_cli("uav_torchrl.cli.eval", "episodes=many", f"hydra.run.dir={tmp_path / 'c'}", cwd=tmp_path)
+    assert bad_type.returncode != 0 and "episodes" in bad_type.stderr
+    bad_track = run_cli("uav_torchrl.cli.eval", "env.track_file=/no/such.yaml", f"hydra.run.dir={tmp_path / 'd'}", cwd=tmp_path)
+    assert bad_track.returncode == 2 and "/no/such.yaml" in bad_track.stderr
+    assert not (tmp_path / "a" / "eval.json").exists()
+
+
+def test_track_file_override_and_invalid_track_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"name": "x", "start": {"x": 0, "y": 0, "z": 0.1, "yaw_deg": 0}, "gates": []}))
+    proc = run_cli("uav_torchrl.cli.eval", f"env.track_file={bad}", f"hydra.run.dir={tmp_path / 'r'}", cwd=tmp_path)
+    assert proc.returncode == 2 and "at least 2 gates" in proc.stderr
+
+
+def load_group(path: str) -> dict:
+    data = yaml.safe_load((CONF_DIR / path).read_text())
+    data.pop("defaults", None)
+    return data
+
+
+def test_config_files_equal_the_code_defaults():
+    assert load_group("env/race.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(EnvParams())))
+    assert load_group("lidar/vlp16_front.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(LidarParams())))
+    assert load_group("rival/spline.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(RivalParams())))
+    assert load_group("reward/progress.yaml") == to_dict(RewardParams())

@@ -1,0 +1,76 @@
+"""Flight physics: hover, free fall, velocity tracking and limits of the quadrotor + controller."""
+
+import math
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from uav_torchrl.sim.quadrotor import GRAVITY, QuadrotorParams
+
+from .conftest import fly, make_env, straight_track
+
+
+def test_hover_holds_altitude_and_thrust_equals_weight(straight_env):
+    env = straight_env
+    env.reset(seed=0)
+    z0 = env.world.states[0].pos[2]
+    infos, term, trunc = fly(env, [0, 0, 0, 0], steps=5 * 20)  # 5 s at 20 Hz
+    assert not term and not trunc
+    heights = np.array([i["position"][2] for i in infos])
+    assert np.max(np.abs(heights - z0)) < 0.05
+    drone = env.world.drones[0]
+    assert drone.last_thrust == pytest.approx(drone.params.weight, rel=0.01)
+
+
+def test_motors_off_free_fall_at_g():
+    env = make_env(straight_track(start=(0.0, 0.0, 20.0, 0.0)), noise=False, drone={"drag_xy": 0.0, "drag_z": 0.0})
+    env.reset(seed=0)
+    drone, client = env.world.drones[0], env.world.client
+    drone.rpm = [0.0] * 4
+    z0 = drone.read_state().pos[2]
+    steps = 120  # 0.5 s at 240 Hz
+    for _ in range(steps):
+        drone.apply_motor_commands([0.0] * 4, drone.read_state())
+        pb.stepSimulation(physicsClientId=client)
+    t = steps / 240.0
+    fallen = z0 - drone.read_state().pos[2]
+    assert fallen == pytest.approx(0.5 * GRAVITY * t * t, rel=0.02)
+    assert drone.read_state().vel[2] == pytest.approx(-GRAVITY * t, rel=0.01)
+
+
+def test_forward_command_reaches_speed_within_two_seconds():
+    env = make_env(straight_track(gates=((200.0, 0.0, 2.0, 0.0), (400.0, 0.0, 2.0, 0.0))), noise=False, max_distance=500.0)
+    env.reset(seed=0)
+    target = 10.0
+    infos, term, _ = fly(env, [target / env.params.action.max_speed, 0, 0, 0], steps=40)  # 2 s
+    assert not term
+    speed = np.linalg.norm(env.world.states[0].vel)
+    assert speed == pytest.approx(target, rel=0.05)
+
+
+def test_top_speed_and_speed_clipped_to_norm():
+    env = make_env(straight_track(gates=((300.0, 0.0, 2.0, 0.0), (600.0, 0.0, 2.0, 0.0))), noise=False, max_distance=700.0)
+    env.reset(seed=0)
+    fly(env, [1, 0, 0, 0], steps=80)  # 4 s at full forward command
+    v = env.world.states[0].vel
+    assert math.hypot(v[0], v[1]) >= 14.5  # the default max speed is 15 m/s
+    # an all-axes command is clipped to the same speed norm, not sqrt(3) times it
+    (vx, vy, vz), _ = env.command_from_action(np.array([1, 1, 1, 0], np.float32))
+    assert math.sqrt(vx * vx + vy * vy + vz * vz) == pytest.approx(env.params.action.max_speed)
+
+
+def test_tilt_and_motor_limits_hold_in_aggressive_manoeuvres():
+    env = make_env(straight_track(gates=((300.0, 0.0, 20.0, 0.0), (600.0, 0.0, 20.0, 0.0)), start=(0.0, 0.0, 20.0, 0.0)),
+                   noise=False, max_distance=700.0)
+    env.reset(seed=0)
+    max_tilt = math.radians(env.params.controller.max_tilt_deg)
+    params: QuadrotorParams = env.world.drones[0].params
+    for action in ([1, 0, 0, 0], [-1, 0, 0, 1], [0, 1, 0, -1], [0, -1, 0, 0]):
+        for _ in range(15):
+            env.step(np.asarray(action, np.float32))
+            rot = env.world.states[0].rot
+            tilt = math.acos(max(-1.0, min(1.0, rot[8])))
+            assert tilt <= max_tilt + math.radians(8)  # setpoint is limited; transients overshoot a little
+            assert max(env.world.drones[0].rpm) <= params.max_rpm + 1e-6
+            assert min(env.world.drones[0].rpm) >= 0.0

@@ -1,0 +1,65 @@
+"""The rival: its planned path respects its limits, it flies a lap, and replay equals live simulation."""
+
+import numpy as np
+import pytest
+
+from uav_torchrl.envs.config import TrackSource
+from uav_torchrl.sim.rival import RivalParams, baseline_path, rival_start
+
+from .conftest import fly, make_env
+
+
+def test_planned_path_respects_speed_and_acceleration_limits():
+    track = TrackSource("soccer_medium").fixed
+    params = RivalParams()
+    start, yaw = rival_start(track, params.start_offset)
+    path = baseline_path(track, start, yaw, laps=1, params=params)
+    assert path.speeds.max() <= params.max_speed + 1e-9
+    dt = 0.2  # finite differences of positions (the dense samples' tangents are piecewise constant)
+    pos = np.array([path.sample(t)[0] for t in np.arange(0, path.duration, dt)])
+    speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / dt
+    acc = np.linalg.norm(pos[2:] - 2 * pos[1:-1] + pos[:-2], axis=1) / dt**2
+    assert speed.max() <= params.max_speed * 1.01
+    assert np.percentile(acc, 99) <= params.max_accel * 1.1
+
+
+def test_rival_flies_a_lap_without_collision():
+    env = make_env(rival=True)
+    env.reset(seed=0)
+    infos, term, _ = fly(env, [0, 0, 0, 0], steps=500)  # the agent waits on the ground at the start
+    assert not term
+    laps = [i["rival_lap_time_s"] for i in infos if "rival_lap_time_s" in i]
+    assert laps and 12 < laps[0] < 25
+    assert infos[-1]["rival_gates_passed"] >= 12
+    assert env.rival_flight is not None and not env.rival_flight.crashed
+
+
+def test_replay_matches_live_simulation():
+    live, replay = make_env(rival=True), make_env(rival=True)
+    live.rival_params.mode = "live"
+    live.rival_replay = live._rival_replays()
+    assert replay.rival_replay and not live.rival_replay
+    live.reset(seed=0)
+    replay.reset(seed=0)
+    for _ in range(120):
+        a = live.step(np.zeros(4, np.float32))[4]["rival_position"]
+        b = replay.step(np.zeros(4, np.float32))[4]["rival_position"]
+        np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_agent_hovering_on_the_rival_line_is_hit_by_the_rival():
+    env = make_env(rival=True)
+    env.reset(seed=0)
+    target = env.rival_flight.positions[240 * 3]  # where the rival will be 3 s after the start
+    env.world.reset_drone(0, target, 0.0, spinning=True)
+    infos, term, _ = fly(env, [0, 0, 0, 0], steps=100)
+    assert term and infos[-1]["crash_cause"] == "drone"
+
+
+def test_jitter_switches_the_rival_to_live_and_replay_mode_refuses_it():
+    env = make_env(rival=True, gate_jitter={"position_m": 0.3, "yaw_deg": 0.0})
+    assert not env.rival_replay
+    with pytest.raises(ValueError, match="replay needs a fixed track"):
+        from uav_torchrl.envs.gate_race import GateRaceEnv
+
+        GateRaceEnv(env={"gate_jitter": {"position_m": 0.3}}, rival={"mode": "replay"})

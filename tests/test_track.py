@@ -1,0 +1,100 @@
+"""Tracks: the shipped layouts, the random generator, and clear errors for invalid track files."""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from uav_torchrl.envs.config import TrackSource
+from uav_torchrl.sim.track import TrackError, load_track, random_track
+
+
+def signed_area(track) -> float:
+    c = track.centres
+    x, y = c[:, 0], c[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def next_gate_bearings_deg(track):
+    """Angle between each gate's flight direction and the direction to the next gate."""
+    out = []
+    for i, g in enumerate(track.gates):
+        nxt = track.gates[(i + 1) % len(track.gates)]
+        d = nxt.centre - g.centre
+        cross = g.normal[0] * d[1] - g.normal[1] * d[0]
+        out.append(abs(math.degrees(math.atan2(cross, g.normal[:2] @ d[:2]))))
+    return np.array(out)
+
+
+def test_soccer_easy_layout():
+    track = TrackSource("soccer_easy").fixed
+    assert len(track.gates) == 12
+    assert 110 <= track.lap_length() <= 150
+    assert signed_area(track) > 0  # counter-clockwise
+    assert len({g.z for g in track.gates}) == 1 and all(g.size == 1.6 for g in track.gates)
+    assert next_gate_bearings_deg(track).max() < 45  # the next gate is inside the 90 deg LiDAR view
+
+
+def test_soccer_medium_varies_height_and_turns_tighter():
+    easy, medium = TrackSource("soccer_easy").fixed, TrackSource("soccer_medium").fixed
+    heights = [g.z for g in medium.gates]
+    assert len(medium.gates) == 12 and max(heights) - min(heights) > 1.5
+    assert signed_area(medium) > 0
+    assert next_gate_bearings_deg(medium).max() > next_gate_bearings_deg(easy).max()
+
+
+def test_random_tracks_are_seeded_valid_loops():
+    a, b = random_track(np.random.default_rng(5)), random_track(np.random.default_rng(5))
+    assert a == b
+    for seed in range(10):
+        t = random_track(np.random.default_rng(seed))
+        assert len(t.gates) == 12 and signed_area(t) > 0
+        assert np.all(np.abs(t.centres[:, 0]) < 52.5) and np.all(np.abs(t.centres[:, 1]) < 34)
+        assert next_gate_bearings_deg(t).max() < 60
+    assert random_track(np.random.default_rng(1)) != random_track(np.random.default_rng(2))
+
+
+def write(tmp_path, data) -> str:
+    path = tmp_path / "track.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+GOOD = {
+    "name": "t",
+    "start": {"x": 0, "y": 0, "z": 0.1, "yaw_deg": 0},
+    "gates": [{"x": 10, "y": 0, "z": 2, "yaw_deg": 0, "size": 1.6}, {"x": 20, "y": 5, "z": 2, "yaw_deg": 30, "size": 1.6}],
+}
+
+
+def test_valid_track_file_loads(tmp_path):
+    track = load_track(write(tmp_path, GOOD))
+    assert track.name == "t" and len(track.gates) == 2
+
+
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda d: d.update(gates=d["gates"][:1]), "at least 2 gates"),
+        (lambda d: d["gates"][1].update(x=10.5, y=0.0), "overlap"),
+        (lambda d: d["gates"][0].update(size=0.0), "size must be > 0"),
+        (lambda d: d["gates"][0].pop("yaw_deg"), "missing required key"),
+        (lambda d: d.pop("start"), "missing required key"),
+        (lambda d: d["gates"][0].update(z="high"), "finite number"),
+    ],
+)
+def test_invalid_track_files_name_the_problem(tmp_path, mutate, message):
+    import copy
+
+    data = copy.deepcopy(GOOD)
+    mutate(data)
+    with pytest.raises(TrackError, match=message):
+        load_track(write(tmp_path, data))
+
+
+def test_missing_track_file_and_unknown_track_name():
+    with pytest.raises(TrackError, match="does not exist"):
+        TrackSource(None, track_file="/no/such/track.yaml")
+    with pytest.raises(TrackError, match="unknown track 'nope'"):
+        TrackSource("nope")
