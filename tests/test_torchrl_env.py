@@ -1,5 +1,6 @@
 """The TorchRL side: DESIGN.md's keys and dtypes, spec checks, info metrics, ParallelEnv workers."""
 
+import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
@@ -9,8 +10,9 @@ from uav_torchrl.envs.torchrl_env import make_parallel_env
 CFG = {"track": "soccer_easy", "rival": {"enabled": True}}
 
 
-def test_keys_dtypes_and_specs():
-    env = make_torchrl_env(CFG, truth=True)
+@pytest.mark.parametrize("backend", ["native", "gym"])
+def test_keys_dtypes_and_specs(backend):
+    env = make_torchrl_env(CFG, truth=True, backend=backend)
     check_env_specs(env)
     td = env.rollout(20)
     assert td["lidar", "points"].shape == (20, 1024, 3) and td["lidar", "points"].dtype == torch.float32

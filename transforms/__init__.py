@@ -1,0 +1,27 @@
+"""Reusable point-cloud transforms for TorchRL (imports torch, tensordict and torchrl only).
+
+Every transform is a ``torchrl.envs.transforms.Transform`` with ``in_keys``/``out_keys`` that runs
+on step, reset and ``forward``, keeps fixed shapes with validity masks, works on any leading batch
+dims, and declares the specs of the keys it writes. Each has a plain tensor function beneath it.
+
+Pipeline order used by the project: LidarNoise -> VoxelDownsample -> (ScoreDenoise) ->
+(PointSegmentation); GroundRemoval writes a mask that can precede or follow downsampling.
+
+To add a transform: give it its own module (subclass ``transforms._base.CloudTransform`` to get
+reset handling for free), import it here and list its names in ``__all__``.
+"""
+
+from .ground import GroundRemoval, ransac_ground_mask
+from .noise import LidarNoise, lidar_noise
+from .voxel import VoxelDownsample, voxel_downsample
+
+__all__ = [
+    # transforms
+    "LidarNoise",
+    "VoxelDownsample",
+    "GroundRemoval",
+    # tensor functions
+    "lidar_noise",
+    "voxel_downsample",
+    "ransac_ground_mask",
+]

@@ -23,6 +23,14 @@ class CloudTransform(Transform):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         return self._call(tensordict)
 
+    def extra_repr(self) -> str:  # subclasses list their parameters
+        return ""
+
+    def __repr__(self) -> str:
+        params = self.extra_repr()
+        params = f"{params}, " if params else ""
+        return f"{type(self).__name__}({params}in_keys={self.in_keys}, out_keys={self.out_keys})"
+
     def _get(self, tensordict: TensorDictBase, key, required: bool = True):
         value = tensordict.get(key, None)
         if value is None and required and not self.missing_tolerance:
@@ -42,7 +50,7 @@ class CloudTransform(Transform):
             ) from None
 
 
-def points_spec(shape, dtype: torch.dtype, device) -> Unbounded:
+def unbounded_spec(shape, dtype: torch.dtype, device) -> Unbounded:
     """Spec of a (..., M, 3) float cloud (padded entries are zeros, so no finite box is promised)."""
     return Unbounded(shape=torch.Size(shape), dtype=dtype, device=device)
 

@@ -118,7 +118,10 @@ def check_cloud(
             raise ValueError(f"{mask_name} must be a bool (or integer 0/1) tensor, got {mask.dtype}")
         if mask.dtype != torch.bool:
             mask = mask != 0
-    bad = ~torch.isfinite(points).all(dim=-1) & mask
+    finite = torch.isfinite(points)
+    if bool(finite.all()):
+        return mask
+    bad = ~finite.all(dim=-1) & mask
     if bool(bad.any()):
         first = tuple(int(i) for i in bad.nonzero()[0])
         raise ValueError(

@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite
 
-from ._base import CloudTransform, cloud_batch_shape, mask_spec, points_spec
+from ._base import CloudTransform, cloud_batch_shape, mask_spec, unbounded_spec
 from ._sampling import farthest_point_sample, voxel_hash
 from ._checks import (
     check_choice,
@@ -83,30 +83,31 @@ def voxel_downsample(
         rel = pts - lo.unsqueeze(1)
     else:
         rel = pts - torch.tensor(origin, dtype=dt, device=dev)
-    if not all_valid:  # masked-out entries may hold anything: park them on cell 0 (dropped below)
+    if not all_valid:  # masked-out entries may hold anything: park them in cell 0 (dropped below)
         rel = torch.where(valid.unsqueeze(-1), rel, 0.0)
-    fcoords = torch.floor(rel / voxel_size)
-    span = float(fcoords.abs().max())
+    fcoords = torch.floor(rel / voxel_size).reshape(b * n, 3)
+    fmin, fmax = torch.aminmax(fcoords, dim=0)
+    span = max(-float(fmin.min()), float(fmax.max()))
     if span >= 2.0**31:
         raise ValueError(
             f"voxel_size={voxel_size} is too small for clouds spanning {span * voxel_size:.3g} units from "
             f"the grid origin (over 2**31 voxels per axis); use a larger voxel_size"
         )
-    coords = fcoords.long().reshape(b * n, 3)
 
     # One linear key per (cloud, voxel): cloud-major, then x, y, z. Invalid points get the key
     # b * cells, larger than every real key, so they form the last unique key, which is dropped.
-    cmin = coords.amin(dim=0)
-    c = coords - cmin
-    dims = [int(v) + 1 for v in c.amax(dim=0).tolist()]
+    cmin = fmin.long()
+    dims = [int(v) + 1 for v in (fmax.long() - cmin).tolist()]
     cells = dims[0] * dims[1] * dims[2]
     if (b + 1) * cells >= 2**62:
         raise ValueError(
             f"voxel_size={voxel_size} gives {b} x {cells} voxel keys, more than int64 holds; "
             f"use a larger voxel_size or smaller batches"
         )
-    cloud = torch.arange(b, device=dev).repeat_interleave(n)
-    key = ((cloud * dims[0] + c[:, 0]) * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
+    strides = torch.tensor([dims[1] * dims[2], dims[2], 1], dtype=torch.long, device=dev)
+    key = ((fcoords.long() - cmin) * strides).sum(dim=1)
+    if b > 1:
+        key = (key.view(b, n) + torch.arange(0, b * cells, cells, device=dev).unsqueeze(1)).view(-1)
     if not all_valid:
         key = torch.where(valid.reshape(-1), key, b * cells)
     ukey, inv = torch.unique(key, sorted=True, return_inverse=True)
@@ -117,17 +118,26 @@ def voxel_downsample(
     cent = sums / counts.unsqueeze(1)
     v = ukey.numel()
 
-    vb = torch.div(ukey, cells, rounding_mode="floor")  # cloud of each voxel
-    nb = torch.bincount(vb, minlength=b)
-    rank = torch.arange(v, device=dev) - (torch.cumsum(nb, 0) - nb)[vb]
+    if b == 1:
+        if v <= m:
+            out[0, :v] = cent
+            out_mask[0, :v] = True
+            return _shaped()
+        vb = torch.zeros(v, dtype=torch.long, device=dev)
+        nb = torch.tensor([v], device=dev)
+        rank = torch.arange(v, device=dev)
+    else:
+        vb = torch.div(ukey, cells, rounding_mode="floor")  # cloud of each voxel
+        nb = torch.bincount(vb, minlength=b)
+        rank = torch.arange(v, device=dev) - (torch.cumsum(nb, 0) - nb)[vb]
     over = nb > m
-    if not bool(over.any()):
-        out[vb, rank] = cent
-        out_mask[vb, rank] = True
-        return _shaped()
     fit = ~over[vb]
-    out[vb[fit], rank[fit]] = cent[fit]
-    out_mask[vb[fit], rank[fit]] = True
+    if bool(fit.any()):
+        pos = (vb * m + rank)[fit]
+        out.view(b * m, 3).index_copy_(0, pos, cent[fit])
+        out_mask.view(b * m).index_fill_(0, pos, True)
+    if not bool(over.any()):
+        return _shaped()
 
     # Clouds with more than M voxels: pad their voxels to (K, Vmax) and subsample all at once.
     big = over.nonzero().squeeze(1)
@@ -208,7 +218,7 @@ class VoxelDownsample(CloudTransform):
         spec = self._in_spec(observation_spec, self.in_keys[0])
         batch = cloud_batch_shape(spec, self.in_keys[0], type(self).__name__)
         m = self.max_points
-        observation_spec[self.out_keys[0]] = points_spec((*batch, m, 3), spec.dtype, spec.device)
+        observation_spec[self.out_keys[0]] = unbounded_spec((*batch, m, 3), spec.dtype, spec.device)
         observation_spec[self.out_keys[1]] = mask_spec((*batch, m), spec.device)
         return observation_spec
 

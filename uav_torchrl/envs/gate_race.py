@@ -179,6 +179,8 @@ class GateRaceEnv(gym.Env):
         return (c * vx - s * vy, s * vx + c * vy, vz), float(action[3]) * a.max_yaw_rate
 
     def step(self, action):
+        if self.progress is None:
+            raise RuntimeError("GateRaceEnv.step() called before reset()")
         action = np.asarray(action, dtype=np.float32)
         if action.shape != (4,):
             raise ValueError(f"action must have shape (4,), got {action.shape}")

@@ -1,0 +1,1 @@
+"""Speed measurements behind ``uav-bench`` (each returns rows of name, median, unit, notes)."""

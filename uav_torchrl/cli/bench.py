@@ -1,0 +1,59 @@
+"""``uav-bench``: speed measurements printed as a table and written to ``<run>/bench.json``.
+
+    uav-bench                      # env part at the default config
+    uav-bench steps=1000 repeats=5 rival=none
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+
+import hydra
+import torch
+from omegaconf import DictConfig
+
+from ..bench.env_speed import bench_env
+from ..envs.torchrl_env import env_sections
+from ..logging.files import atomic_write_json
+from ..params import to_dict
+from .app import CONFIG_PATH, clean_errors, run_dir
+from .schema import BenchConfig, validate
+
+PARTS = ("env",)
+
+
+def format_table(rows: list[dict]) -> str:
+    width = max(len(r["name"]) for r in rows)
+    lines = [f"{'measurement':<{width}}  {'median':>10}  unit      notes", "-" * (width + 40)]
+    for r in rows:
+        lines.append(f"{r['name']:<{width}}  {r['median']:>10.2f}  {r['unit']:<8}  {r['notes']}")
+    return "\n".join(lines)
+
+
+@hydra.main(version_base=None, config_path=CONFIG_PATH, config_name="bench")
+@clean_errors
+def main(cfg: DictConfig) -> None:
+    params = validate(cfg, BenchConfig)
+    unknown = sorted(set(params.parts) - set(PARTS))
+    if unknown:
+        raise ValueError(f"unknown bench part(s) {unknown}; valid parts: {list(PARTS)}")
+    torch.set_num_threads(1)
+    env_cfg = env_sections(to_dict(params))
+    rows = []
+    if "env" in params.parts:
+        print(f"env part: {params.repeats} x {params.steps} steps ...", flush=True)
+        rows += bench_env(env_cfg, params.steps, params.resets, params.repeats, params.seed)
+    print(format_table(rows))
+    out = run_dir() / "bench.json"
+    atomic_write_json(out, {
+        "rows": rows,
+        "config": {"steps": params.steps, "resets": params.resets, "repeats": params.repeats, "parts": list(params.parts)},
+        "machine": {"python": platform.python_version(), "processor": platform.processor(), "torch_threads": 1},
+        "measured_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    })
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
