@@ -17,7 +17,7 @@ def test_registered_id_and_gymnasium_check_env():
     env = gymnasium.make(uav_torchrl.ENV_ID)  # defaults: soccer_easy, noisy LiDAR, rival
     check_env(env.unwrapped, skip_render_check=True)
     obs, _ = env.reset(seed=0)
-    assert obs["lidar"]["points"].shape == (1024, 3) and obs["lidar"]["points"].dtype == np.float32
+    assert obs["lidar"]["points"].shape == (768, 3) and obs["lidar"]["points"].dtype == np.float32
     assert obs["state"].shape == (25,)
     env.close()
 

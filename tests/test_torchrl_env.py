@@ -15,11 +15,11 @@ def test_keys_dtypes_and_specs(backend):
     env = make_torchrl_env(CFG, truth=True, backend=backend)
     check_env_specs(env)
     td = env.rollout(20)
-    assert td["lidar", "points"].shape == (20, 1024, 3) and td["lidar", "points"].dtype == torch.float32
+    assert td["lidar", "points"].shape == (20, 768, 3) and td["lidar", "points"].dtype == torch.float32
     assert td["lidar", "mask"].dtype == torch.bool
     assert td["state"].shape == (20, 25)
     assert td["next", "race", "gates_passed"].dtype == torch.int64
-    assert td["next", "truth", "labels"].shape == (20, 1024)
+    assert td["next", "truth", "labels"].shape == (20, 768)
     assert torch.isnan(td["next", "race", "lap_time_s"]).all()  # no lap in 1 s
     terms = td["next", "reward_terms"]
     total = sum(terms[k] for k in terms.keys())

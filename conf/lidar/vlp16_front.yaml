@@ -1,7 +1,7 @@
 # @package lidar
-# Forward-facing 16-channel pattern (VLP-16 vertical FOV), 64 rays per channel over 90 deg: 1,024 rays.
+# Forward-facing 16-channel pattern (VLP-16 vertical FOV), 48 rays per channel over 90 deg: 768 rays.
 channels: 16
-rays_per_channel: 64
+rays_per_channel: 48
 vertical_fov_deg: [-15.0, 15.0]
 horizontal_fov_deg: 90.0
 range_min: 0.3               # m; rays start outside the drone's own body

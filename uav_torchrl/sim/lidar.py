@@ -41,10 +41,10 @@ class LidarNoiseParams:
 
 @dataclass
 class LidarParams:
-    """Scan pattern (a forward-facing VLP-16-like pattern by default: 16 x 64 = 1,024 rays)."""
+    """Scan pattern (a forward-facing VLP-16-like pattern by default: 16 x 48 = 768 rays over 90 deg)."""
 
     channels: int = 16
-    rays_per_channel: int = 64
+    rays_per_channel: int = 48
     vertical_fov_deg: tuple[float, float] = (-15.0, 15.0)
     horizontal_fov_deg: float = 90.0  # centred on body +x
     range_min: float = 0.3
@@ -138,11 +138,13 @@ def apply_range_noise(dist: np.ndarray, params: LidarParams, rng: np.random.Gene
     if not noise.enabled:
         return np.where(hit, dist, 0.0), hit
     n = dist.shape[0]
-    u = rng.random((3, n))
-    noisy = np.where(hit, dist + noise.range_sigma * rng.standard_normal(n), 0.0)
-    keep = hit & (u[0] >= noise.dropout)
-    spurious = u[1] < noise.spurious
-    noisy = np.where(spurious, params.range_min + u[2] * (params.range_max - params.range_min), noisy)
-    mask = keep | spurious
-    noisy = np.clip(np.where(mask, noisy, 0.0), 0.0, params.range_max)
+    noisy = dist + noise.range_sigma * rng.standard_normal(n)  # misses stay inf
+    u = rng.random(n)  # one draw decides both: u < dropout drops a return, u >= 1 - spurious adds one
+    mask = hit & (u >= noise.dropout)
+    spurious = u >= 1.0 - noise.spurious
+    if spurious.any():
+        k = int(spurious.sum())
+        noisy[spurious] = params.range_min + rng.random(k) * (params.range_max - params.range_min)
+        mask = mask | spurious
+    noisy = np.where(mask, np.clip(noisy, 0.0, params.range_max), 0.0)
     return noisy, mask

@@ -221,13 +221,12 @@ class RaceWorld:
         """
         k_sub = self.params.substeps
         n = len(self.drones)
-        positions = np.empty((n, k_sub + 1, 3))
-        for i in range(n):
-            positions[i, 0] = self.states[i].pos
+        paths = [[s.pos] for s in self.states]  # positions after each substep, per drone
         if rng is not None:
             self._advance_gusts(rng, 1.0 / self.params.control_hz)
         replayed = replay[0] if replay is not None and self.active[replay[0]] else -1
         simulated = [i for i in range(n) if self.active[i] and i != replayed]
+        drones, controllers, states = self.drones, self.controllers, self.states
         contact = None
         run = 0
         c = self.client
@@ -235,29 +234,30 @@ class RaceWorld:
         for k in range(k_sub):
             for i in simulated:
                 v_des, yaw_rate = commands[i]
-                rpm = self.controllers[i].compute(self.states[i], v_des, yaw_rate)
-                self.drones[i].apply_motor_commands(rpm, self.states[i])
+                drones[i].apply_motor_commands(controllers[i].compute(states[i], v_des, yaw_rate), states[i])
             if replayed >= 0:
                 self._teleport(replayed, replay[1], replay[2] + k)
             pb.stepSimulation(physicsClientId=c)
             run = k + 1
-            for i in range(n):
-                if i in simulated:
-                    self.states[i] = self.drones[i].read_state()
-                positions[i, k + 1] = self.states[i].pos
+            for i in simulated:
+                states[i] = drones[i].read_state()
+                paths[i].append(states[i].pos)
             if replayed >= 0:
-                positions[replayed, k + 1] = replay[1].pose(replay[2] + k + 1)[0]
+                paths[replayed].append(replay[1].pose(replay[2] + k + 1)[0])
             if record is not None:
-                record.append(self.states[0])
-            if not self.airborne and self.states[0].pos[2] > self._spawn_z + self.params.takeoff_height:
+                record.append(states[0])
+            if not self.airborne and states[0].pos[2] > self._spawn_z + self.params.takeoff_height:
                 self.airborne = True
             contact = self._agent_contact() if check_contacts else None
             if contact is not None:
                 break
         if replayed >= 0:
-            self.states[replayed] = self._recorded_state(replay[1], replay[2] + run)
-        agent = positions[0, : run + 1]
-        rival = positions[1, : run + 1] if n > 1 else None
+            states[replayed] = self._recorded_state(replay[1], replay[2] + run)
+        for i in range(n):  # parked drones stand still
+            if len(paths[i]) < run + 1:
+                paths[i].extend([paths[i][0]] * (run + 1 - len(paths[i])))
+        agent = np.array(paths[0])
+        rival = np.array(paths[1]) if n > 1 else None
         return StepResult(agent, rival, contact, run)
 
     def _teleport(self, i: int, flight, index: int) -> None:

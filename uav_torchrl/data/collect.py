@@ -1,0 +1,150 @@
+"""Fly the baseline planner with perturbations and record LiDAR scans with the simulator's truth.
+
+Variety per episode: a new random track (``track=random``) drawn from the episode's seed, start and gate
+jitter (``env.start_jitter`` / ``env.gate_jitter``), a planner speed drawn from ``speed_range``, and action
+noise (a per-episode bias plus per-step Gaussian noise). The rival drone flies too (it appears in the scans
+with label 2); an episode ends at a crash (collisions with the rival included), when lost, at the env's
+limits, or after ``max_episode_steps``. Every ``every``-th step's scan is recorded.
+
+Train and val episodes take their reset seeds from disjoint ``SeedSequence`` streams of the dataset seed,
+so the splits differ by episode and by random track; same seed and config give byte-identical data.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..envs.baseline import BaselinePolicy
+from ..envs.gate_race import GateRaceEnv
+from ..sim.rival import SplinePilot, baseline_path
+from .scans import SPLITS, ScanWriter
+
+SPLIT_STREAM = {"train": 0, "val": 1}
+
+
+def episode_seed(seed: int, split: str, index: int) -> int:
+    """The reset seed of episode ``index`` of ``split`` (disjoint streams per split)."""
+    return int(np.random.SeedSequence([int(seed), SPLIT_STREAM[split], int(index)]).generate_state(1)[0])
+
+
+def track_fingerprint(track) -> str:
+    """A short hash of the gate centres (rounded to cm): equal tracks give equal fingerprints."""
+    return hashlib.sha1(np.round(track.centres, 2).tobytes()).hexdigest()[:12]
+
+
+class PerturbedBaseline(BaselinePolicy):
+    """The spline planner flown at a chosen speed with action noise.
+
+    In: ``reset(rng, speed)`` after ``env.reset()``; ``__call__()`` each step. Out: a (4,) float32 action in
+    [-1, 1]: the planner's command plus a per-episode bias and per-step Gaussian noise of std ``noise``.
+    """
+
+    def __init__(self, env: GateRaceEnv, noise: float = 0.0):
+        super().__init__(env)
+        self.noise = float(noise)
+        self.rng = np.random.default_rng(0)
+        self.bias = np.zeros(4, np.float32)
+
+    def reset(self, rng: np.random.Generator | None = None, speed: float | None = None) -> None:
+        env = self.env
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        rp = env.rival_params if speed is None else dataclasses.replace(env.rival_params, max_speed=float(speed))
+        s = env.world.states[0]
+        path = baseline_path(env.track, np.asarray(s.pos), s.yaw, env.params.laps, rp, first_gate=env.progress.next_gate)
+        self.pilot = SplinePilot(path, rp)
+        self.bias = (0.5 * self.noise * self.rng.standard_normal(4)).astype(np.float32)
+
+    def __call__(self, obs=None) -> np.ndarray:
+        action = super().__call__(obs)
+        if self.noise > 0:
+            action = action + self.bias + self.noise * self.rng.standard_normal(4).astype(np.float32)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def record_dataset(
+    out: Path,
+    env_kwargs: dict,
+    seed: int,
+    counts: dict[str, int],
+    every: int = 2,
+    max_episode_steps: int = 300,
+    speed_range: tuple[float, float] = (4.0, 12.0),
+    action_noise: float = 0.1,
+    overwrite: bool = False,
+    meta: dict | None = None,
+    progress: Callable[[int, dict], None] | None = None,
+) -> dict:
+    """Record ``counts[split]`` scans per split into the dataset directory ``out``; return the meta dict.
+
+    ``env_kwargs`` are ``GateRaceEnv``'s arguments (``env, track, lidar, rival, reward``). ``progress(n,
+    postfix)`` is called after every recorded scan with the number just added.
+    """
+    if every < 1 or max_episode_steps < 1:
+        raise ValueError(f"every and max_episode_steps must be >= 1, got {every}, {max_episode_steps}")
+    lo, hi = (float(v) for v in speed_range)
+    if not (0 < lo <= hi):
+        raise ValueError(f"speed_range must be 0 < low <= high, got {list(speed_range)}")
+    if not (math.isfinite(action_noise) and action_noise >= 0):
+        raise ValueError(f"action_noise must be >= 0, got {action_noise}")
+    env = GateRaceEnv(**env_kwargs)
+    policy = PerturbedBaseline(env, action_noise)
+    rays = env.lidar_params.num_rays
+    episodes: list[dict] = []
+    start = time.perf_counter()
+    steps = 0
+    try:
+        with ScanWriter(out, rays, counts, overwrite=overwrite) as writer:
+            episode = 0
+            for split in SPLITS:
+                index = 0
+                while not writer.full(split):
+                    ep_seed = episode_seed(seed, split, index)
+                    obs, info = env.reset(seed=ep_seed)
+                    rng = np.random.default_rng(ep_seed)
+                    speed = float(rng.uniform(lo, hi))
+                    policy.reset(rng, speed)
+                    n_rec, t, end = 0, 0, "max_steps"
+                    while not writer.full(split):
+                        if t % every == 0:
+                            s = env.world.states[0]
+                            pose = np.concatenate([np.asarray(s.pos), np.asarray(s.quat)])
+                            writer.add(split, obs["lidar"]["points"], obs["lidar"]["mask"], info["truth_points"],
+                                       info["truth_labels"], pose, episode)
+                            n_rec += 1
+                            if progress is not None:
+                                progress(1, {"split": split, "ep": episode})
+                        if t + 1 >= max_episode_steps:
+                            break
+                        obs, _, term, trunc, info = env.step(policy())
+                        t += 1
+                        steps += 1
+                        if term or trunc:
+                            end = info.get("crash_cause") or ("lost" if info.get("lost") else "done")
+                            break
+                    episodes.append({"episode": episode, "split": split, "seed": ep_seed, "track": env.track.name,
+                                     "track_fingerprint": track_fingerprint(env.track), "speed": round(speed, 3),
+                                     "scans": n_rec, "steps": t, "end": end})
+                    episode += 1
+                    index += 1
+            info_meta = {
+                "seed": int(seed),
+                "every": int(every),
+                "max_episode_steps": int(max_episode_steps),
+                "speed_range": [lo, hi],
+                "action_noise": float(action_noise),
+                "env_steps": steps,
+                "seconds": round(time.perf_counter() - start, 2),
+                "episodes": episodes,
+                **(meta or {}),
+            }
+            writer.close(info_meta)
+            return {**info_meta, "counts": dict(writer.counts), "label_histogram": writer.label_histogram(), "rays": rays}
+    finally:
+        env.close()
