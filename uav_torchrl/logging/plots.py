@@ -58,3 +58,29 @@ def plot_topdown(
     fig.savefig(buf, format="png", bbox_inches="tight")
     plt.close(fig)
     return atomic_write_bytes(out, buf.getvalue())
+
+
+LABEL_COLOURS = {-1: "#bbbbbb", 0: "#7f8c8d", 1: "#d35400", 2: "#2e86c1"}
+LABEL_NAMES = {0: "background", 1: "gate", 2: "drone"}
+
+
+def plot_scan(points: np.ndarray, labels: np.ndarray, out: str | Path, title: str = "LiDAR scan (body frame)") -> Path:
+    """Save a PNG of one scan from above (x forward, y left) and from the side, coloured by label."""
+    hit = labels >= 0
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), dpi=110, gridspec_kw={"width_ratios": [1.3, 1]})
+    for ax, (i, j, xl, yl) in zip(axes, [(0, 1, "x forward (m)", "y left (m)"), (0, 2, "x forward (m)", "z up (m)")]):
+        for label, name in LABEL_NAMES.items():
+            sel = hit & (labels == label)
+            ax.scatter(points[sel, i], points[sel, j], s=4 if label == 0 else 9, c=LABEL_COLOURS[label],
+                       label=f"{name} ({int(sel.sum())})")
+        ax.scatter([0], [0], marker="^", c="black", s=40, label="sensor")
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.grid(alpha=0.3)
+    axes[0].set_aspect("equal")
+    axes[0].legend(fontsize=8, loc="upper left")
+    fig.suptitle(title)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write_bytes(out, buf.getvalue())
