@@ -86,6 +86,41 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
     )
 
 
+def run_torchrl_episode(env, actor, seed: int) -> EpisodeResult:
+    """One deterministic episode of a TorchRL actor on a ``make_torchrl_env`` env (+ its transforms)."""
+    import torch
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    env.set_seed(seed)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.rollout(1_000_000, actor, break_when_any_done=True)
+    race = td["next", "race"]
+    last = td[-1]["next"]
+    laps = race["lap_time_s"][~torch.isnan(race["lap_time_s"])]
+    rival_laps = race["rival_lap_time_s"][~torch.isnan(race["rival_lap_time_s"])]
+    crashed = bool(last["race", "crashed"])
+    unwrapped = env.base_env.env.unwrapped  # the GateRaceEnv under the native TorchRL env
+    cause = unwrapped.crash_cause if crashed else ""
+    completed = bool(last["terminated"]) and not crashed and not bool(last["race", "lost"])
+    return EpisodeResult(
+        seed=seed,
+        steps=int(td.shape[0]),
+        sim_time_s=float(last["race", "sim_time_s"]),
+        episode_return=float(last["episode_reward"]),
+        gates_passed=int(last["race", "gates_passed"]),
+        completed=completed,
+        crashed=crashed,
+        crash_cause=cause,
+        lost=bool(last["race", "lost"]),
+        truncated=bool(last["truncated"]),
+        lap_time_s=float(laps[0]) if laps.numel() else math.nan,
+        rival_lap_time_s=float(rival_laps[0]) if rival_laps.numel() else math.nan,
+        path=race["position"].numpy(),
+        rival_path=race["rival_position"].numpy(),
+        track=unwrapped.track,
+    )
+
+
 def _median(values) -> float | None:
     vals = [v for v in values if not math.isnan(v)]
     return float(np.median(vals)) if vals else None

@@ -2,8 +2,10 @@
 
     uav-eval checkpoint=baseline episodes=5 track=soccer_medium
 
-``checkpoint=baseline`` flies the rival's spline planner on the agent's drone; the rival itself is then
-switched off (it would fly the same line) and the baseline lap time is the planner's own.
+``checkpoint=PATH`` loads a ``uav-train`` checkpoint and flies its deterministic policy (with the point-cloud
+transforms it was trained with) against the rival; the baseline lap time is the rival's in the same
+episodes. ``checkpoint=baseline`` flies the rival's spline planner on the agent's drone; the rival itself
+is then switched off (it would fly the same line) and the baseline lap time is the planner's own.
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ import hydra
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from ..algo.evaluate import run_episode, summarize
+from ..algo.checkpoint import load_actor
+from ..algo.evaluate import run_episode, run_torchrl_episode, summarize
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
+from ..envs.torchrl_env import EnvFactory
 from ..logging.files import atomic_write_json
 from ..logging.plots import plot_topdown
 from ..params import to_dict
@@ -26,42 +30,38 @@ from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import EvalConfig, validate
 
 
-def make_policy(checkpoint: str, env: GateRaceEnv):
-    if checkpoint == "baseline":
-        return BaselinePolicy(env)
-    path = Path(checkpoint)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint {checkpoint!r} is not a file (use checkpoint=baseline for the planner)")
-    raise ValueError(f"checkpoint {checkpoint!r}: loading trained policies needs uav_torchrl.algo (training issue)")
-
-
 def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     """Run the evaluation described by ``cfg`` and write its artefacts into ``out_dir``."""
     is_baseline = cfg.checkpoint == "baseline"
-    rival = to_dict(cfg.rival)
     if is_baseline:
-        rival["enabled"] = False
-    env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
-    policy = make_policy(cfg.checkpoint, env)
+        rival = to_dict(cfg.rival)
+        rival["enabled"] = False  # it would fly the same line as the baseline under test
+        env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
+        policy = BaselinePolicy(env)
+        episode, unwrapped = (lambda seed: run_episode(env, policy, seed)), env
+    else:
+        actor, train_config = load_actor(cfg.checkpoint)
+        env = EnvFactory(to_dict(cfg), pipeline=train_config.get("transforms"))()
+        episode, unwrapped = (lambda seed: run_torchrl_episode(env, actor, seed)), env.base_env.env
     results = []
     frames, start = 0, time.perf_counter()
     bar = tqdm(range(cfg.episodes), desc="eval", unit="ep")
     for i in bar:
-        result = run_episode(env, policy, seed=cfg.seed + i)
+        result = episode(cfg.seed + i)
         results.append(result)
         frames += result.steps
         done = sum(r.completed for r in results)
         bar.set_postfix(gates=result.gates_passed, laps=f"{done}/{len(results)}", fps=f"{frames / (time.perf_counter() - start):.0f}")
     summary = summarize(results, cfg.checkpoint, cfg.seed, baseline_is_self=is_baseline)
-    summary["track"] = env.track.name
+    track = unwrapped.track
+    summary["track"] = track.name
     atomic_write_json(out_dir / "eval.json", summary)
     if cfg.plot:
         lap = summary["lap_time_median_s"]
-        title = f"{env.track.name}: {cfg.checkpoint}, {summary['completion_rate']:.0%} laps" + (
-            f", median lap {lap:.2f} s" if lap else ""
-        )
-        shown = [r for r in results if r.track == env.track]  # per-episode tracks: the last track's episodes
-        plot_topdown(env.track, [r.path for r in shown], out_dir / "topdown.png", [r.rival_path for r in shown], title=title)
+        name = "baseline" if is_baseline else Path(cfg.checkpoint).name
+        title = f"{track.name}: {name}, {summary['completion_rate']:.0%} laps" + (f", median lap {lap:.2f} s" if lap else "")
+        shown = [r for r in results if r.track == track]  # per-episode tracks: the last track's episodes
+        plot_topdown(track, [r.path for r in shown], out_dir / "topdown.png", [r.rival_path for r in shown], title=title)
     env.close()
     return summary
 

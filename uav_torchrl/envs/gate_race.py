@@ -127,6 +127,7 @@ class GateRaceEnv(gym.Env):
         self.steps = 0
         self.last_action = np.zeros(4, np.float32)
         self.reward_sums = dict.fromkeys(TERMS, 0.0)
+        self.crash_cause = ""
         self._distance = self._gate_distance()
         return self._observe(rng, self._info_base())
 
@@ -238,7 +239,8 @@ class GateRaceEnv(gym.Env):
         info = self._info_base()
         info["reward_terms"] = terms
         info["crashed"] = crashed
-        info["crash_cause"] = CRASH_CAUSES.get(result.contact, "") if crashed else ""
+        self.crash_cause = CRASH_CAUSES.get(result.contact, "") if crashed else ""
+        info["crash_cause"] = self.crash_cause
         info["lost"] = lost
         if self.progress.laps_done > laps_before:
             info["lap_time_s"] = self.progress.lap_times[-1]

@@ -80,16 +80,27 @@ def make_torchrl_env(
 
 
 class EnvFactory:
-    """Picklable ``make_torchrl_env`` for worker processes (``import torchrl`` forces ``spawn``)."""
+    """Picklable ``make_torchrl_env`` for worker processes (``import torchrl`` forces ``spawn``).
 
-    def __init__(self, cfg: Mapping, truth: bool = False, backend: str = "native"):
+    ``pipeline``: point-cloud transforms appended after the env (``envs/pipeline.py``), e.g. the
+    denoise -> segment -> PointNet-features chain of ``conf/transforms/``.
+    """
+
+    def __init__(self, cfg: Mapping, truth: bool = False, backend: str = "native", pipeline: list | None = None):
         self.cfg = env_sections(cfg)
         self.truth = truth
         self.backend = backend
+        self.pipeline = plain(pipeline) if pipeline else []
 
     def __call__(self) -> TransformedEnv:
         torch.set_num_threads(1)
-        return make_torchrl_env(self.cfg, truth=self.truth, backend=self.backend)
+        env = make_torchrl_env(self.cfg, truth=self.truth, backend=self.backend)
+        if self.pipeline:
+            from .pipeline import build_pipeline
+
+            for transform in build_pipeline(self.pipeline):
+                env.append_transform(transform)
+        return env
 
 
 def make_parallel_env(cfg: Mapping, num_workers: int, truth: bool = False) -> ParallelEnv:

@@ -1,0 +1,8 @@
+# @package collector
+# MultiSyncCollector: one env per worker process; 2 workers fill this 2-core machine.
+kind: multi_sync
+total_frames: 3000000
+frames_per_batch: 8192
+workers: 2
+ray_num_cpus: null
+reset_each_batch: false       # true (with kind=sync): resumed runs reproduce batches exactly

@@ -1,0 +1,7 @@
+# @package model
+# State-only actor and critic (no point cloud): the cheap baseline and the ablation.
+hidden: [256, 256]
+distribution: tanh_normal
+use_features: false
+feature_dim: 256
+std: {init: 0.6, step: 0.05, every_frames: 250000, floor: 0.1, learned: false}

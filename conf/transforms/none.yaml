@@ -1,0 +1,3 @@
+# @package _global_
+# No point-cloud transforms (state-only policies).
+transforms: []

@@ -1,0 +1,88 @@
+"""Parameters of PPO, the collectors and the training run (``conf/algo``, ``conf/collector``, ``train``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Optional
+
+COLLECTORS = ("sync", "multi_sync", "ray")
+DEVICES = ("auto", "cpu", "cuda")
+
+
+@dataclass
+class PPOParams:
+    """Clipped-surrogate PPO with GAE (``ClipPPOLoss`` + ``GAE``) and Adam."""
+
+    lr: float = 3e-4
+    clip_epsilon: float = 0.2
+    epochs: int = 8  # passes over each batch
+    minibatch_size: int = 1024
+    gamma: float = 0.99
+    lmbda: float = 0.95
+    entropy_coeff: float = 0.0
+    critic_coeff: float = 0.5
+    max_grad_norm: float = 1.0
+    normalize_advantage: bool = True
+    anneal_lr: bool = False  # linearly to 0 over collector.total_frames
+
+    def __post_init__(self) -> None:
+        if not self.lr > 0:
+            raise ValueError(f"algo.lr must be > 0, got {self.lr}")
+        if not 0 < self.clip_epsilon < 1:
+            raise ValueError(f"algo.clip_epsilon must be in (0, 1), got {self.clip_epsilon}")
+        if not (0 < self.gamma <= 1 and 0 <= self.lmbda <= 1):
+            raise ValueError(f"algo.gamma must be in (0, 1] and algo.lmbda in [0, 1], got {self.gamma}, {self.lmbda}")
+        for name in ("epochs", "minibatch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"algo.{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("entropy_coeff", "critic_coeff", "max_grad_norm"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"algo.{name} must be >= 0, got {getattr(self, name)}")
+
+
+@dataclass
+class CollectorParams:
+    """How frames are gathered: ``sync`` (one process), ``multi_sync`` (worker processes), ``ray``."""
+
+    kind: str = "multi_sync"
+    total_frames: int = 3_000_000
+    frames_per_batch: int = 8192
+    workers: int = 2  # processes for multi_sync / ray actors
+    ray_num_cpus: Optional[int] = None  # local Ray instance size; null = workers
+    reset_each_batch: bool = False  # reset (and reseed) the envs at every batch: with kind=sync a resumed
+    # run then reproduces the batches of an uninterrupted one exactly; off by default because it cuts
+    # every episode that is still running at a batch boundary
+
+    def __post_init__(self) -> None:
+        if self.kind not in COLLECTORS:
+            raise ValueError(f"collector.kind must be one of {COLLECTORS}, got {self.kind!r}")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name not in ("kind", "reset_each_batch") and value is not None and value < 1:
+                raise ValueError(f"collector.{f.name} must be >= 1, got {value}")
+        if self.frames_per_batch > self.total_frames:
+            raise ValueError(
+                f"collector.frames_per_batch ({self.frames_per_batch}) must be <= collector.total_frames ({self.total_frames})"
+            )
+        if self.kind != "sync" and self.frames_per_batch % self.workers:
+            raise ValueError(
+                f"collector.frames_per_batch ({self.frames_per_batch}) must be a multiple of collector.workers ({self.workers})"
+            )
+
+
+@dataclass
+class RunParams:
+    """Evaluation, checkpointing and plotting cadence of a training run, and its checkpoint rule."""
+
+    eval_every_frames: int = 100_000
+    eval_episodes: int = 10
+    checkpoint_every_frames: int = 100_000
+    plot_every_batches: int = 5
+    select: str = "best_eval"  # best_eval: the checkpoint with the best periodic evaluation is "best.pt"
+
+    def __post_init__(self) -> None:
+        for name in ("eval_every_frames", "eval_episodes", "checkpoint_every_frames", "plot_every_batches"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if self.select != "best_eval":
+            raise ValueError(f"train.select must be 'best_eval', got {self.select!r}")

@@ -1,0 +1,189 @@
+"""The PPO training loop, top to bottom: collect, advantage, minibatch epochs, log, evaluate, checkpoint.
+
+``train(cfg, out_dir)`` runs one training job and returns its final summary. Everything it writes lives
+in ``out_dir``: ``metrics.csv``, ``tensorboard/``, ``curves.png``, ``checkpoints/{last,best,final}.pt``
+and ``checkpoints/step_<frames>.pt``. SIGINT or SIGTERM saves ``last.pt`` before the process exits, and
+``resume=PATH`` continues from any checkpoint with its frame counter.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from pathlib import Path
+
+import torch
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+from tqdm import tqdm
+
+from ..envs.torchrl_env import EnvFactory
+from ..logging.metrics import MetricsLogger, plot_curves
+from ..models.policy import gaussian_head, make_actor_critic
+from ..params import to_dict
+from .checkpoint import load_checkpoint, save_checkpoint
+from .collectors import make_collector
+from .rollout_stats import episode_stats, evaluate_policy
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device=cuda but no CUDA device is available (use device=auto or cpu)")
+    return torch.device(name)
+
+
+class _Stop:
+    """Turns SIGTERM into a flag checked between batches (SIGINT arrives as KeyboardInterrupt)."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = signal.signal(signal.SIGTERM, self._handler)
+
+    def _handler(self, signum, frame):
+        self.requested = True
+
+    def restore(self):
+        signal.signal(signal.SIGTERM, self._old)
+
+
+def train(cfg, out_dir: Path) -> dict:
+    """Run PPO as configured by ``cfg`` (a ``TrainConfig``) and write the run's artefacts to ``out_dir``."""
+    out_dir = Path(out_dir)
+    ckpt_dir = out_dir / "checkpoints"
+    torch.manual_seed(cfg.seed)
+    device = resolve_device(cfg.device)
+    config = to_dict(cfg)
+    make_env = EnvFactory(config, pipeline=config.get("transforms"))
+
+    # ---- models, loss, optimiser ----------------------------------------------------------------
+    probe = make_env()
+    state_dim = probe.observation_spec["state"].shape[-1]
+    probe.close()
+    actor, critic = make_actor_critic(state_dim, cfg.model)
+    actor, critic = actor.to(device), critic.to(device)
+    loss_module = ClipPPOLoss(
+        actor_network=actor,
+        critic_network=critic,
+        clip_epsilon=cfg.algo.clip_epsilon,
+        entropy_coeff=cfg.algo.entropy_coeff,
+        critic_coeff=cfg.algo.critic_coeff,
+        normalize_advantage=cfg.algo.normalize_advantage,
+        loss_critic_type="smooth_l1",
+    )
+    advantage = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=critic, average_gae=False)
+    optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.algo.lr)
+    frames, batches, best = 0, 0, -math.inf
+    if cfg.resume:
+        state = load_checkpoint(cfg.resume)
+        actor.load_state_dict(state["actor"])
+        critic.load_state_dict(state["critic"])
+        optimizer.load_state_dict(state["optimizer"])
+        frames, batches = state["frames"], state["batches"]
+        best = state["extra"].get("best_eval", -math.inf)
+    std = cfg.model.std
+    gaussian_head(actor).set_std(std.value(frames))
+
+    total = cfg.collector.total_frames
+    if frames >= total:
+        raise ValueError(f"resume checkpoint is already at {frames} frames >= collector.total_frames={total}")
+    collector = make_collector(cfg.collector, make_env, actor, total_frames=total - frames, device=str(device))
+
+    def seed_next_batch() -> None:
+        # batch k is collected (and trained on) from seeds derived from (seed, k), so a resumed run
+        # continues the same random streams (exact with collector=sync reset_each_batch=true)
+        torch.manual_seed(cfg.seed * 1_000_003 + batches)
+        collector.set_seed(cfg.seed * 1_000_003 + batches)
+
+    seed_next_batch()
+    logger = MetricsLogger(out_dir, tensorboard=cfg.logger.tensorboard)
+    eval_env = make_env()
+    next_eval = (frames // cfg.train.eval_every_frames + 1) * cfg.train.eval_every_frames
+    next_ckpt = (frames // cfg.train.checkpoint_every_frames + 1) * cfg.train.checkpoint_every_frames
+    stop = _Stop()
+    bar = tqdm(total=total, initial=frames, unit="frame", desc="train", dynamic_ncols=True)
+
+    def checkpoint(name: str, eval_summary: dict | None = None) -> Path:
+        return save_checkpoint(
+            ckpt_dir / name, actor=actor, critic=critic, optimizer=optimizer, frames=frames, batches=batches,
+            config=config, eval_summary=eval_summary, extra={"best_eval": best},
+        )
+
+    start, frames_at_start = time.perf_counter(), frames
+    summary: dict = {}
+    try:
+        for batch in collector:
+            batch = batch.to(device)
+            frames += batch.numel()
+            batches += 1
+
+            # 1. advantages on [..., T] batches, before flattening (GAE runs along the last dim)
+            with torch.no_grad():
+                advantage(batch)
+            flat = batch.reshape(-1)
+
+            # 2. PPO epochs over shuffled minibatches
+            losses = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0}
+            updates = 0
+            for _ in range(cfg.algo.epochs):
+                for idx in torch.randperm(flat.numel(), device=device).split(cfg.algo.minibatch_size):
+                    out = loss_module(flat[idx])
+                    loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+                    optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.algo.max_grad_norm)
+                    optimizer.step()
+                    for k in losses:
+                        losses[k] += float(out.get(k, torch.zeros(())).detach())
+                    updates += 1
+
+            # 3. schedules, then ship the new weights (std buffer included) to the collector
+            gaussian_head(actor).set_std(std.value(frames))
+            if cfg.algo.anneal_lr:
+                for group in optimizer.param_groups:
+                    group["lr"] = cfg.algo.lr * max(0.0, 1.0 - frames / total)
+            collector.update_policy_weights_()
+            seed_next_batch()
+
+            # 4. log
+            row = {f"loss/{k[5:]}": v / max(updates, 1) for k, v in losses.items()}
+            row.update(episode_stats(batch))
+            row["std"] = std.value(frames)
+            row["fps"] = (frames - frames_at_start) / (time.perf_counter() - start)
+            if frames >= next_eval:
+                ev = evaluate_policy(eval_env, actor, cfg.train.eval_episodes, seed=cfg.seed + 10_000)
+                row.update({f"eval/{k}": v for k, v in ev.items()})
+                next_eval += cfg.train.eval_every_frames
+                score = ev["completion_rate"] * 100 + ev["gates"] - 0.01 * (ev["lap_time_s"] if ev["lap_time_s"] == ev["lap_time_s"] else 0)
+                if score > best:
+                    best = score
+                    checkpoint("best.pt", ev)
+            logger.log(frames, row)
+            bar.update(batch.numel())
+            bar.set_postfix(fps=f"{row['fps']:.0f}", ret=f"{row.get('train/return', float('nan')):.1f}",
+                            gates=f"{row.get('train/gates', float('nan')):.1f}")
+            if batches % cfg.train.plot_every_batches == 0:
+                plot_curves(logger.rows, out_dir / "curves.png", title=str(out_dir.name))
+            if frames >= next_ckpt:
+                checkpoint(f"step_{frames}.pt")
+                next_ckpt += cfg.train.checkpoint_every_frames
+            checkpoint("last.pt")
+            if stop.requested:
+                break
+        summary = {"frames": frames, "batches": batches, "interrupted": stop.requested}
+        if not stop.requested:
+            checkpoint("final.pt")
+    except KeyboardInterrupt:
+        summary = {"frames": frames, "batches": batches, "interrupted": True}
+    finally:
+        checkpoint("last.pt")
+        bar.close()
+        if logger.rows:
+            plot_curves(logger.rows, out_dir / "curves.png", title=str(out_dir.name))
+        logger.close()
+        collector.shutdown()
+        eval_env.close()
+        stop.restore()
+    return summary

@@ -1,0 +1,37 @@
+"""Structured config of ``uav-train`` (registered as ``train_schema``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+
+from ..algo.config import DEVICES, CollectorParams, PPOParams, RunParams
+from ..models.policy import ModelParams
+from .schema import TaskConfig
+
+
+@dataclass
+class LoggerParams:
+    tensorboard: bool = True
+
+
+@dataclass
+class TrainConfig(TaskConfig):
+    model: ModelParams = field(default_factory=ModelParams)
+    algo: PPOParams = field(default_factory=PPOParams)
+    collector: CollectorParams = field(default_factory=CollectorParams)
+    train: RunParams = field(default_factory=RunParams)
+    logger: LoggerParams = field(default_factory=LoggerParams)
+    transforms: Any = None  # list of {name: <Transform>, ...} (conf/transforms/)
+    device: str = "auto"  # auto | cpu | cuda
+    resume: Optional[str] = None  # a checkpoint to continue from
+
+    def __post_init__(self) -> None:
+        if self.device not in DEVICES:
+            raise ValueError(f"device must be one of {DEVICES}, got {self.device!r}")
+
+
+def register() -> None:
+    ConfigStore.instance().store(name="train_schema", node=TrainConfig)

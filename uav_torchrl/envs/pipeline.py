@@ -1,0 +1,29 @@
+"""Point-cloud transform chains from config: a list of ``{name: <Transform>, ...kwargs}`` entries.
+
+``pretrained: true`` in an entry builds the transform with its ``pretrained(**kwargs)`` constructor
+(shipped weights). Names are the public classes of the ``transforms`` package.
+"""
+
+from __future__ import annotations
+
+import transforms as T
+
+AVAILABLE = ("LidarNoise", "VoxelDownsample", "GroundRemoval", "ScoreDenoise", "PointSegmentation", "PointNetFeatures")
+
+
+def build_pipeline(spec: list[dict]) -> list:
+    """The transforms of ``spec`` in order; unknown names or arguments raise ``ValueError``."""
+    out = []
+    for i, entry in enumerate(spec):
+        entry = dict(entry)
+        name = entry.pop("name", None)
+        if name not in AVAILABLE or not hasattr(T, name):
+            have = [n for n in AVAILABLE if hasattr(T, n)]
+            raise ValueError(f"transforms[{i}]: unknown transform {name!r}; available: {have}")
+        cls = getattr(T, name)
+        pretrained = entry.pop("pretrained", False)
+        try:
+            out.append(cls.pretrained(**entry) if pretrained else cls(**entry))
+        except TypeError as exc:
+            raise ValueError(f"transforms[{i}] ({name}): {exc}") from exc
+    return out

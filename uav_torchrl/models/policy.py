@@ -1,0 +1,132 @@
+"""Actor and critic for PPO: MLP heads over the flight state and (optionally) per-frame PointNet features.
+
+In: ``"state"`` (..., S) and, with ``use_features``, ``("lidar", "features")`` (..., F) written by the
+``PointNetFeatures`` transform (the frozen, pretrained encoder runs once per frame in the env, not once
+per PPO epoch). Out: the actor writes ``loc``, ``scale``, ``action`` (..., 4) and ``action_log_prob``;
+the critic writes ``state_value`` (..., 1). The action std is state-independent: either the seed paper's
+schedule (``StdSchedule``, set from the frame counter) or learned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.data import Bounded
+from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules.distributions import IndependentNormal
+
+DISTRIBUTIONS = ("tanh_normal", "normal")
+FEATURES_KEY = ("lidar", "features")
+
+
+@dataclass
+class StdSchedule:
+    """Action std: ``init`` lowered by ``step`` every ``every_frames`` frames down to ``floor`` (the paper:
+    0.6, 0.05, 250k, 0.1); ``learned=true`` makes log-std a parameter starting at ``init`` instead."""
+
+    init: float = 0.6
+    step: float = 0.05
+    every_frames: int = 250_000
+    floor: float = 0.1
+    learned: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 < self.floor <= self.init:
+            raise ValueError(f"model.std needs 0 < floor <= init, got floor={self.floor}, init={self.init}")
+        if self.step < 0 or self.every_frames < 1:
+            raise ValueError(f"model.std.step must be >= 0 and every_frames >= 1, got {self.step}, {self.every_frames}")
+
+    def value(self, frames: int) -> float:
+        return max(self.floor, self.init - self.step * (frames // self.every_frames))
+
+
+@dataclass
+class ModelParams:
+    """Sizes and options of the actor and critic heads."""
+
+    hidden: list = field(default_factory=lambda: [256, 256])
+    distribution: str = "tanh_normal"  # tanh_normal (bounded) | normal (the paper; the env clips)
+    use_features: bool = True  # read ("lidar", "features"); false = state-only MLP
+    feature_dim: int = 256
+    std: StdSchedule = field(default_factory=StdSchedule)
+
+    def __post_init__(self) -> None:
+        if self.distribution not in DISTRIBUTIONS:
+            raise ValueError(f"model.distribution must be one of {DISTRIBUTIONS}, got {self.distribution!r}")
+        if not self.hidden or any(int(h) < 1 for h in self.hidden):
+            raise ValueError(f"model.hidden must be a non-empty list of positive sizes, got {self.hidden}")
+
+
+def state_scale(state_dim: int) -> torch.Tensor:
+    """Per-entry divisors that bring the SI state vector to order one (see ``envs/observation.py``)."""
+    gates = (state_dim - 13) // 6
+    head = [10.0] * 3 + [1.0] * 3 + [5.0] * 3 + [1.0] * 4  # velocity, gravity, rates, last action
+    return torch.tensor(head + [10.0, 10.0, 10.0, 1.0, 1.0, 1.0] * gates)
+
+
+def mlp(in_dim: int, hidden: list, out_dim: int) -> nn.Sequential:
+    layers, d = [], in_dim
+    for h in hidden:
+        layers += [nn.Linear(d, int(h)), nn.LayerNorm(int(h)), nn.Tanh()]
+        d = int(h)
+    layers.append(nn.Linear(d, out_dim))
+    return nn.Sequential(*layers)
+
+
+class Head(nn.Module):
+    """Scaled state (+ features) -> MLP. ``forward(state, [features])`` -> (..., out_dim)."""
+
+    def __init__(self, state_dim: int, feature_dim: int, hidden: list, out_dim: int):
+        super().__init__()
+        self.register_buffer("scale", state_scale(state_dim))
+        self.net = mlp(state_dim + feature_dim, hidden, out_dim)
+
+    def forward(self, state: torch.Tensor, *features: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([state / self.scale, *features], dim=-1))
+
+
+class GaussianHead(nn.Module):
+    """``Head`` for the mean and a state-independent std (a buffer set by the schedule, or learned)."""
+
+    def __init__(self, head: Head, act_dim: int, std: StdSchedule):
+        super().__init__()
+        self.head = head
+        log_std = torch.full((act_dim,), float(torch.tensor(std.init).log()))
+        if std.learned:
+            self.log_std = nn.Parameter(log_std)
+        else:
+            self.register_buffer("log_std", log_std)
+
+    def set_std(self, std: float) -> None:
+        if not isinstance(self.log_std, nn.Parameter):
+            self.log_std.fill_(float(torch.tensor(std).log()))
+
+    def forward(self, state: torch.Tensor, *features: torch.Tensor):
+        loc = self.head(state, *features)
+        return loc, self.log_std.exp().expand_as(loc)
+
+
+def make_actor_critic(state_dim: int, params: ModelParams) -> tuple[ProbabilisticActor, ValueOperator]:
+    """The PPO actor (``ProbabilisticActor``) and critic (``ValueOperator``)."""
+    in_keys = ["state", FEATURES_KEY] if params.use_features else ["state"]
+    feat = params.feature_dim if params.use_features else 0
+    gaussian = GaussianHead(Head(state_dim, feat, params.hidden, 4), 4, params.std)
+    module = TensorDictModule(gaussian, in_keys=in_keys, out_keys=["loc", "scale"])
+    spec = Bounded(-1.0, 1.0, (4,), dtype=torch.float32)
+    if params.distribution == "tanh_normal":
+        dist, kwargs = TanhNormal, {"low": -1.0, "high": 1.0}
+    else:
+        dist, kwargs = IndependentNormal, {}
+    actor = ProbabilisticActor(
+        module, in_keys=["loc", "scale"], spec=spec, distribution_class=dist, distribution_kwargs=kwargs,
+        return_log_prob=True,
+    )
+    critic = ValueOperator(Head(state_dim, feat, params.hidden, 1), in_keys=in_keys)
+    return actor, critic
+
+
+def gaussian_head(actor: ProbabilisticActor) -> GaussianHead:
+    return actor.module[0].module
