@@ -58,6 +58,18 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path):
     for k in s:
         torch.testing.assert_close(r[k], s[k])
 
+    # the trained checkpoint evaluates through uav-eval, against the baseline fields of eval.json
+    ev_dir = tmp_path / "eval"
+    ev = subprocess.run(
+        [sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={straight_dir / 'checkpoints' / 'final.pt'}",
+         "episodes=2", f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "env.time_limit_s=5",
+         f"hydra.run.dir={ev_dir}"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert ev.returncode == 0, ev.stderr[-3000:]
+    summary = json.loads((ev_dir / "eval.json").read_text())
+    assert summary["episodes"] == 2 and summary["checkpoint"].endswith("final.pt")
+    assert {"completion_rate", "gates_passed_mean", "collision_rate", "lap_time_median_s"} <= set(summary)
+    assert (ev_dir / "topdown.png").is_file()
+
 
 def test_bad_overrides_fail_clearly(tmp_path):
     neg = uav_train("algo.lr=-1", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
@@ -76,3 +88,41 @@ def test_two_job_multirun_completes(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     for job in ("0", "1"):
         assert json.loads((sweep / job / "summary.json").read_text())["frames"] == 256
+
+
+@pytest.mark.slow
+def test_short_training_clearly_beats_a_random_policy(tmp_path):
+    """~8k frames of state-only PPO on two gates straight ahead vs uniform random actions, same seeds."""
+    import numpy as np
+
+    from uav_torchrl.envs.gate_race import GateRaceEnv
+
+    out = tmp_path / "run"
+    proc = uav_train(*EASY, "collector.total_frames=8192", "collector.frames_per_batch=2048", "algo.minibatch_size=256",
+                     "algo.epochs=10", "model.std.init=0.3", "train.eval_every_frames=100000",
+                     f"hydra.run.dir={out}", cwd=tmp_path, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    actor, _ = load_actor(out / "checkpoints" / "final.pt")
+    env = GateRaceEnv(env={"track_file": str(DATA / "two_gates.yaml"), "time_limit_s": 12, "max_distance": 15},
+                      rival={"enabled": False})
+    rng = np.random.default_rng(0)
+
+    def episode_return(policy, seed):
+        obs, _ = env.reset(seed=seed)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(policy(obs))
+            total, done = total + r, term or trunc
+        return total
+
+    def trained(obs):
+        td = TensorDict({"state": torch.as_tensor(obs["state"])}, [])
+        from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            return actor(td)["action"].numpy()
+
+    seeds = range(4)
+    learned = np.mean([episode_return(trained, s) for s in seeds])
+    random = np.mean([episode_return(lambda o: rng.uniform(-1, 1, 4).astype(np.float32), s) for s in seeds])
+    assert learned > random + 5.0, (learned, random)

@@ -150,7 +150,7 @@ def train(cfg, out_dir: Path) -> dict:
             # 4. log
             row = {f"loss/{k[5:]}": v / max(updates, 1) for k, v in losses.items()}
             row.update(episode_stats(batch))
-            row["std"] = std.value(frames)
+            row["std"] = float(gaussian_head(actor).log_std.detach().exp().mean())
             row["fps"] = (frames - frames_at_start) / (time.perf_counter() - start)
             if frames >= next_eval:
                 ev = evaluate_policy(eval_env, actor, cfg.train.eval_episodes, seed=cfg.seed + 10_000)

@@ -1,6 +1,7 @@
 """``uav-bench``: speed measurements printed as a table and written to ``<run>/bench.json``.
 
     uav-bench                      # env part at the default config
+    uav-bench parts=[env,train,transforms]
     uav-bench steps=1000 repeats=5 rival=none
 """
 
@@ -20,7 +21,7 @@ from ..params import to_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import BenchConfig, validate
 
-PARTS = ("env",)
+PARTS = ("env", "train", "transforms")
 
 
 def format_table(rows: list[dict]) -> str:
@@ -44,6 +45,22 @@ def main(cfg: DictConfig) -> None:
     if "env" in params.parts:
         print(f"env part: {params.repeats} x {params.steps} steps ...", flush=True)
         rows += bench_env(env_cfg, params.steps, params.resets, params.repeats, params.seed)
+    if "train" in params.parts:
+        print("train part: collectors and PPO updates ...", flush=True)
+        from ..bench.train_speed import bench_training
+
+        pipelines = {"state-only": []}
+        full = getattr(params, "pipeline", None) or []
+        if full:
+            pipelines["pipeline"] = full
+        rows += bench_training(env_cfg, pipelines, frames=1024, repeats=params.repeats)
+    if "transforms" in params.parts:
+        print("transforms part ...", flush=True)
+        from transforms.bench import bench_transforms
+
+        for r in bench_transforms(repeats=max(5, params.repeats)):
+            notes = f"{r['baseline']} {r['baseline_median_ms']:.2f} ms, {r['ratio']:.2f}x faster" if r.get("baseline") else ""
+            rows.append({"name": r["name"], "median": r["median_ms"], "unit": "ms", "notes": notes})
     print(format_table(rows))
     out = run_dir() / "bench.json"
     atomic_write_json(out, {

@@ -94,6 +94,12 @@ class GaussianHead(nn.Module):
     def __init__(self, head: Head, act_dim: int, std: StdSchedule):
         super().__init__()
         self.head = head
+        # start from a near-zero mean (hover): a random initial mean commands several m/s in a random
+        # direction and the first episodes all crash (CleanRL scales this layer the same way)
+        last = head.net[-1]
+        with torch.no_grad():
+            last.weight.mul_(0.01)
+            last.bias.zero_()
         log_std = torch.full((act_dim,), float(torch.tensor(std.init).log()))
         if std.learned:
             self.log_std = nn.Parameter(log_std)

@@ -187,11 +187,13 @@ class RaceWorld:
             return label
         return None
 
-    def _may_touch(self) -> bool:
-        """Can the agent touch anything within one control period? Else contact queries are skipped.
+    def _may_touch(self) -> tuple[bool, bool]:
+        """Can the agent touch anything / the rival within one control period?
 
-        Conservative: the agent's reach is its speed plus full-thrust acceleration over the period plus
-        its body radius, and each obstacle's bounding sphere is tested (the rival's with its own reach).
+        Contact queries are skipped when it cannot touch anything, and a replayed rival that it cannot
+        reach is placed once per period (for the LiDAR) instead of at every substep. Conservative: the
+        agent's reach is its speed plus full-thrust acceleration over the period plus its body radius,
+        and each obstacle's bounding sphere is tested (the rival's with its own reach).
         """
         dt = 1.0 / self.params.control_hz
         agent = self.states[0]
@@ -203,14 +205,13 @@ class RaceWorld:
             return speed * dt + 0.5 * p.thrust_to_weight * 9.81 * dt * dt + p.collision_radius + 0.05
 
         r = reach(agent)
-        if self.airborne and pos[2] - r < 0.0:
-            return True
-        if float(np.min(np.linalg.norm(self._gate_centres - pos, axis=1))) < r + self._gate_radius:
-            return True
-        for i in range(1, len(self.drones)):
-            if self.active[i] and math.dist(agent.pos, self.states[i].pos) < r + reach(self.states[i]):
-                return True
-        return False
+        rival = any(
+            self.active[i] and math.dist(agent.pos, self.states[i].pos) < r + reach(self.states[i])
+            for i in range(1, len(self.drones))
+        )
+        if rival or (self.airborne and pos[2] - r < 0.0):
+            return True, rival
+        return float(np.min(np.linalg.norm(self._gate_centres - pos, axis=1))) < r + self._gate_radius, False
 
     def step(self, commands, rng: np.random.Generator | None = None, replay=None, record: list | None = None) -> StepResult:
         """Run one control period.
@@ -230,12 +231,12 @@ class RaceWorld:
         contact = None
         run = 0
         c = self.client
-        check_contacts = self._may_touch()
+        check_contacts, rival_near = self._may_touch()
         for k in range(k_sub):
             for i in simulated:
                 v_des, yaw_rate = commands[i]
                 drones[i].apply_motor_commands(controllers[i].compute(states[i], v_des, yaw_rate), states[i])
-            if replayed >= 0:
+            if replayed >= 0 and rival_near:
                 self._teleport(replayed, replay[1], replay[2] + k)
             pb.stepSimulation(physicsClientId=c)
             run = k + 1
@@ -252,6 +253,8 @@ class RaceWorld:
             if contact is not None:
                 break
         if replayed >= 0:
+            if not rival_near:  # out of reach: placed once, where the LiDAR will see it
+                self._teleport(replayed, replay[1], replay[2] + run)
             states[replayed] = self._recorded_state(replay[1], replay[2] + run)
         for i in range(n):  # parked drones stand still
             if len(paths[i]) < run + 1:

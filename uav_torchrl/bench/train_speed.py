@@ -1,0 +1,77 @@
+"""Training speed: collector frames/s with the policy (and a transform pipeline) against the bare env in
+the same run, and PPO update samples/s (loss + backward + Adam step over minibatches)."""
+
+from __future__ import annotations
+
+import time
+
+import torch
+from torchrl.collectors import Collector
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from ..envs.torchrl_env import EnvFactory
+from ..models.policy import ModelParams, make_actor_critic
+from .env_speed import median_time
+
+
+def _collector_fps(make_env, policy, frames: int, repeats: int) -> float:
+    collector = Collector(make_env, policy, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
+    it = iter(collector)
+    next(it)  # warm-up batch (env construction, first resets)
+    seconds = median_time(lambda: next(it), repeats)
+    collector.shutdown()
+    return frames / seconds
+
+
+def bench_training(cfg: dict, pipelines: dict[str, list], frames: int = 1024, repeats: int = 3) -> list[dict]:
+    """Rows: collector frames/s per pipeline (state-only MLP policy on top), and PPO samples/s."""
+    rows = []
+    bare = EnvFactory(cfg)
+    bare_fps = _collector_fps(bare, None, frames, repeats)  # random actions, no policy
+    rows.append({"name": "collector, bare env (random actions)", "median": bare_fps, "unit": "frames/s", "notes": "sync Collector"})
+    for name, pipeline in pipelines.items():
+        make_env = EnvFactory(cfg, pipeline=pipeline)
+        probe = make_env()
+        use_features = ("lidar", "features") in probe.observation_spec.keys(True)
+        feature_dim = probe.observation_spec["lidar", "features"].shape[-1] if use_features else 256
+        state_dim = probe.observation_spec["state"].shape[-1]
+        probe.close()
+        actor, _ = make_actor_critic(state_dim, ModelParams(use_features=use_features, feature_dim=feature_dim))
+        fps = _collector_fps(make_env, actor, frames, repeats)
+        rows.append({"name": f"collector, {name} + policy", "median": fps, "unit": "frames/s",
+                     "notes": f"{bare_fps / fps:.2f}x the bare env's time per frame"})
+    rows += _ppo_update_rows(EnvFactory(cfg), frames, repeats)
+    return rows
+
+
+def _ppo_update_rows(make_env, frames: int, repeats: int) -> list[dict]:
+    env = make_env()
+    actor, critic = make_actor_critic(env.observation_spec["state"].shape[-1], ModelParams(use_features=False))
+    with torch.no_grad():
+        batch = env.rollout(frames, actor, break_when_any_done=False)
+    env.close()
+    loss_module = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=0.2, entropy_coeff=0.0,
+                              critic_coeff=0.5, normalize_advantage=True)
+    GAE(gamma=0.99, lmbda=0.95, value_network=critic)(batch)
+    opt = torch.optim.Adam(loss_module.parameters(), lr=3e-4)
+    minibatch = 256
+
+    def epoch() -> None:
+        for idx in torch.randperm(frames).split(minibatch):
+            out = loss_module(batch[idx])
+            loss = out["loss_objective"] + out["loss_critic"]
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+    seconds = median_time(epoch, repeats)
+    start = time.perf_counter()
+    with torch.no_grad():
+        GAE(gamma=0.99, lmbda=0.95, value_network=critic)(batch)
+    gae_s = time.perf_counter() - start
+    return [
+        {"name": "PPO update, state-only MLP 2x256", "median": frames / seconds, "unit": "samples/s",
+         "notes": f"minibatch {minibatch}, loss + backward + Adam"},
+        {"name": "GAE over a batch", "median": frames / gae_s, "unit": "samples/s", "notes": "critic forward + GAE"},
+    ]
