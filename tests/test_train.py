@@ -126,3 +126,12 @@ def test_short_training_clearly_beats_a_random_policy(tmp_path):
     learned = np.mean([episode_return(trained, s) for s in seeds])
     random = np.mean([episode_return(lambda o: rng.uniform(-1, 1, 4).astype(np.float32), s) for s in seeds])
     assert learned > random + 5.0, (learned, random)
+
+
+def test_multi_sync_collector_with_two_worker_processes(tmp_path):
+    out = tmp_path / "run"
+    overrides = [o.replace("collector=sync", "collector=multi_sync") for o in tiny(out, 512, "env.time_limit_s=5")]
+    proc = uav_train(*overrides, "collector.workers=2", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads((out / "summary.json").read_text()) == {"frames": 512, "batches": 2, "interrupted": False}
+    assert (out / "curves.png").is_file() and (out / "metrics.csv").read_text().count("\n") == 3
