@@ -135,3 +135,11 @@ def test_multi_sync_collector_with_two_worker_processes(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert json.loads((out / "summary.json").read_text()) == {"frames": 512, "batches": 2, "interrupted": False}
     assert (out / "curves.png").is_file() and (out / "metrics.csv").read_text().count("\n") == 3
+
+
+def test_parallel_multirun_with_the_joblib_launcher(tmp_path):
+    sweep = tmp_path / "sweep"
+    proc = uav_train("-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "seed=0,1",
+                     *tiny(tmp_path / "unused", 256)[:-1], f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert all((sweep / job / "checkpoints" / "final.pt").is_file() for job in ("0", "1"))
