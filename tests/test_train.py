@@ -143,3 +143,12 @@ def test_parallel_multirun_with_the_joblib_launcher(tmp_path):
                      *tiny(tmp_path / "unused", 256)[:-1], f"hydra.sweep.dir={sweep}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert all((sweep / job / "checkpoints" / "final.pt").is_file() for job in ("0", "1"))
+
+
+def test_ray_collector_against_a_local_ray_instance(tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "run"
+    overrides = [o.replace("collector=sync", "collector=ray") for o in tiny(out, 512, "env.time_limit_s=5")]
+    proc = uav_train(*overrides, "collector.workers=2", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads((out / "summary.json").read_text())["frames"] == 512
