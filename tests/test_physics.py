@@ -74,3 +74,18 @@ def test_tilt_and_motor_limits_hold_in_aggressive_manoeuvres():
             assert tilt <= max_tilt + math.radians(8)  # setpoint is limited; transients overshoot a little
             assert max(env.world.drones[0].rpm) <= params.max_rpm + 1e-6
             assert min(env.world.drones[0].rpm) >= 0.0
+
+
+def test_wind_pushes_the_drone_downwind_and_the_controller_holds_it():
+    calm = make_env(straight_track(), noise=False)
+    windy = make_env(straight_track(), noise=False, world={"wind": {"enabled": True, "steady": [0.0, 6.0, 0.0], "gust_sigma": 0.0}})
+    calm.reset(seed=0)
+    windy.reset(seed=0)
+    calm_infos, _, _ = fly(calm, [0, 0, 0, 0], steps=20)
+    speeds = []
+    for _ in range(300):  # 15 s
+        windy.step(np.zeros(4, np.float32))
+        speeds.append(windy.world.states[0].vel[1])
+    assert abs(calm_infos[-1]["position"][1]) < 1e-3
+    assert max(speeds[:40]) > 0.1  # pushed downwind (+y) at first (0.19 m/s = drag / velocity gain)
+    assert abs(speeds[-1]) < 0.02  # then the velocity loop's integrator cancels the drag of the wind

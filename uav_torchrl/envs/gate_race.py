@@ -22,6 +22,21 @@ Info (every step)
     ``gates_passed``, ``next_gate``, ``crashed``, ``crash_cause`` ("", "gate", "ground", "drone"), ``lost``,
     ``sim_time_s``, ``position`` (world), the reward terms; ``lap_time_s`` only at the step a lap completes;
     with a rival ``rival_position``, ``rival_gates_passed`` and, once it has a lap, ``rival_lap_time_s``.
+
+Config (``conf/env/race.yaml`` unless noted; defaults)
+    ======================================  =======================================================
+    ``env.world.physics_hz / control_hz``   240 / 20 Hz
+    ``env.action.max_speed / max_yaw_rate`` 15 m/s / 3 rad/s
+    ``env.laps``, ``env.max_distance``      1 lap, 30 m
+    ``env.time_limit_s``, ``env.max_steps`` 300 s, null (= time limit x control rate)
+    ``env.spawn``                           ``start`` | ``random_segment``
+    ``env.start_jitter``, ``gate_jitter``   ``{position_m, yaw_deg}``, both 0
+    ``env.observed_gates``                  2
+    ``env.track_file`` / ``track=``         a YAML path / ``soccer_easy``, ``soccer_medium``, ``random``
+    ``lidar.*`` (``conf/lidar/``)           16 x 48 rays, 90 deg, 0.3-40 m, noise on
+    ``rival.*`` (``conf/rival/``)           spline baseline at 10 m/s, 5 m/s^2; ``rival=none``
+    ``reward.*`` (``conf/reward/``)         term weights
+    ======================================  =======================================================
 """
 
 from __future__ import annotations
