@@ -230,7 +230,8 @@ class GateRaceEnv(gym.Env):
         pos = np.asarray(world.states[0].pos)
         crashed = result.contact is not None
         if passed:  # progress towards the gate targeted at the start of the step
-            progress_m = self._distance - float(np.linalg.norm(pos - self.track.gates[gate_before].centre))
+            g = self.track.gates[gate_before]
+            progress_m = self._distance - math.dist(pos, (g.x, g.y, g.z))
         else:
             progress_m = self._distance - self._gate_distance()
         self._distance = self._gate_distance()
@@ -264,8 +265,8 @@ class GateRaceEnv(gym.Env):
 
     # ---- observation ----------------------------------------------------------------------------
     def _gate_distance(self) -> float:
-        pos = np.asarray(self.world.states[0].pos)
-        return float(np.linalg.norm(pos - self.track.gates[self.progress.next_gate].centre))
+        g = self.track.gates[self.progress.next_gate]
+        return math.dist(self.world.states[0].pos, (g.x, g.y, g.z))
 
     def upcoming_gates(self) -> list:
         n = len(self.track.gates)

@@ -10,15 +10,11 @@ from ..sim.track import Gate
 
 def state_vector(s: DroneState, last_action: np.ndarray, gates: list[Gate]) -> np.ndarray:
     """(13 + 6 * len(gates),) float32: v_body, gravity_body, body rates, last action, per gate (centre, normal)."""
-    rot = np.asarray(s.rot).reshape(3, 3)  # body -> world; rot.T maps world vectors into the body frame
+    rot = np.asarray(s.rot).reshape(3, 3)  # body -> world; v @ rot maps world vectors into the body frame
     pos = np.asarray(s.pos)
-    parts = [
-        rot.T @ np.asarray(s.vel),
-        -rot[2],  # R^T (0, 0, -1) is minus the third row of R
-        np.asarray(s.body_rates()),
-        last_action,
-    ]
+    world = [s.vel]
     for g in gates:
-        parts.append(rot.T @ (g.centre - pos))
-        parts.append(rot.T @ g.normal)
-    return np.concatenate(parts).astype(np.float32)
+        world += [g.centre - pos, g.normal]
+    body = np.asarray(world) @ rot  # one product for all vectors
+    head = np.concatenate([body[0], -rot[2], s.body_rates(), last_action])  # R^T (0, 0, -1) = -(row 2 of R)
+    return np.concatenate([head, body[1:].ravel()]).astype(np.float32)
