@@ -11,8 +11,11 @@ To add a transform: give it its own module (subclass ``transforms._base.CloudTra
 reset handling for free), import it here and list its names in ``__all__``.
 """
 
+from .denoise import ScoreDenoise, ScoreDenoiseNet, score_denoise
 from .ground import GroundRemoval, ransac_ground_mask
 from .noise import LidarNoise, lidar_noise
+from .pointnet import PointNetEncoder, load_pointnet_encoder
+from .segmentation import PointSegmentation, segment_points
 from .voxel import VoxelDownsample, voxel_downsample
 
 __all__ = [
@@ -20,8 +23,16 @@ __all__ = [
     "LidarNoise",
     "VoxelDownsample",
     "GroundRemoval",
+    "PointSegmentation",
+    "ScoreDenoise",
+    # networks
+    "ScoreDenoiseNet",
+    "PointNetEncoder",
+    "load_pointnet_encoder",
     # tensor functions
     "lidar_noise",
     "voxel_downsample",
     "ransac_ground_mask",
+    "segment_points",
+    "score_denoise",
 ]

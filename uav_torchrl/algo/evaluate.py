@@ -47,7 +47,8 @@ class EpisodeResult:
 
 
 def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[dict], None] | None = None) -> EpisodeResult:
-    """Roll out one episode from ``env.reset(seed=seed)``; ``on_step(info)`` is called after every step."""
+    """Roll out one episode from ``env.reset(seed=seed)``; ``on_step(info)`` is called after every step, with
+    the step's ``obs`` and ``action`` added to ``info`` (for recorders)."""
     obs, info = env.reset(seed=seed)
     policy.reset()
     no_rival = np.full(3, np.nan)
@@ -55,7 +56,8 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
     total, steps = 0.0, 0
     lap_time = math.nan
     while True:
-        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        action = policy(obs)
+        obs, reward, terminated, truncated, info = env.step(action)
         total += reward
         steps += 1
         path.append(info["position"])
@@ -63,6 +65,7 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
         if math.isnan(lap_time) and "lap_time_s" in info:
             lap_time = info["lap_time_s"]
         if on_step is not None:
+            info["obs"], info["action"] = obs, action
             on_step(info)
         if terminated or truncated:
             break
@@ -86,14 +89,21 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
     )
 
 
-def run_torchrl_episode(env, actor, seed: int) -> EpisodeResult:
-    """One deterministic episode of a TorchRL actor on a ``make_torchrl_env`` env (+ its transforms)."""
+def run_torchrl_episode(env, actor, seed: int, on_step: Callable[[], None] | None = None,
+                        on_rollout: Callable[[object], None] | None = None) -> EpisodeResult:
+    """One deterministic episode of a TorchRL actor on a ``make_torchrl_env`` env (+ its transforms).
+
+    ``on_step()`` is called after every step but the last (TorchRL's rollout callback), ``on_rollout(td)``
+    with the whole rollout once it is done (recorders read both)."""
     import torch
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     env.set_seed(seed)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        td = env.rollout(1_000_000, actor, break_when_any_done=True)
+        callback = (lambda _env, _td: on_step()) if on_step is not None else None
+        td = env.rollout(1_000_000, actor, callback=callback, break_when_any_done=True)
+    if on_rollout is not None:
+        on_rollout(td)
     race = td["next", "race"]
     last = td[-1]["next"]
     laps = race["lap_time_s"][~torch.isnan(race["lap_time_s"])]

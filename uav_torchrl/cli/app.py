@@ -28,7 +28,7 @@ def clean_errors(fn: Callable) -> Callable:
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except (ValueError, TrackError, FileNotFoundError) as exc:
+        except (ValueError, TrackError, FileNotFoundError, FileExistsError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             sys.exit(2)
 

@@ -2,6 +2,9 @@
 
     uav-eval checkpoint=baseline episodes=5 track=soccer_medium
 
+``record=true`` also writes every episode as ``<run>/episodes/ep_<n>.mcap`` (Foxglove schemas; see
+``uav_torchrl/logging/mcap_writer.py`` and ``uav-replay``).
+
 ``checkpoint=PATH`` loads a ``uav-train`` checkpoint and flies its deterministic policy (with the point-cloud
 transforms it was trained with) against the rival; the baseline lap time is the rival's in the same
 episodes. ``checkpoint=baseline`` flies the rival's spline planner on the agent's drone; the rival itself
@@ -23,7 +26,9 @@ from ..algo.evaluate import run_episode, run_torchrl_episode, summarize
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
 from ..envs.torchrl_env import EnvFactory
+from ..logging.episode_record import episode_summary, git_commit, record_gym_step, record_rollout
 from ..logging.files import atomic_write_json
+from ..logging.mcap_writer import EpisodeRecorder
 from ..logging.plots import plot_topdown
 from ..params import to_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
@@ -38,16 +43,44 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         rival["enabled"] = False  # it would fly the same line as the baseline under test
         env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
         policy = BaselinePolicy(env)
-        episode, unwrapped = (lambda seed: run_episode(env, policy, seed)), env
+        unwrapped = env
     else:
         actor, train_config = load_actor(cfg.checkpoint)
         env = EnvFactory(to_dict(cfg), pipeline=train_config.get("transforms"))()
-        episode, unwrapped = (lambda seed: run_torchrl_episode(env, actor, seed)), env.base_env.env
+        unwrapped = env.base_env.env
+    bar_width = unwrapped.params.world.gate_bar_width
+    commit = git_commit() if cfg.record else ""
+
+    def episode(seed: int, index: int):
+        if not cfg.record:
+            return run_episode(env, policy, seed) if is_baseline else run_torchrl_episode(env, actor, seed)
+        meta = {"seed": seed, "episode": index, "checkpoint": cfg.checkpoint, "git_commit": commit, "config": to_dict(cfg)}
+        with EpisodeRecorder(out_dir / "episodes" / f"ep_{index}.mcap", meta, bar_width=bar_width) as rec:
+            if is_baseline:
+                def on_step(info):
+                    rec.set_track(unwrapped.track)
+                    record_gym_step(rec, unwrapped, info)
+
+                result = run_episode(env, policy, seed, on_step=on_step)
+            else:
+                quats = []
+                grab = lambda: quats.append([tuple(s.quat) for s in unwrapped.world.states])  # noqa: E731
+
+                def on_rollout(td):
+                    grab()
+                    rec.set_track(unwrapped.track)
+                    rivals = [q[1] for q in quats] if len(quats[0]) > 1 else None
+                    record_rollout(rec, td, [q[0] for q in quats], rivals)
+
+                result = run_torchrl_episode(env, actor, seed, on_step=grab, on_rollout=on_rollout)
+            rec.summary = episode_summary(result)
+        return result
+
     results = []
     frames, start = 0, time.perf_counter()
     bar = tqdm(range(cfg.episodes), desc="eval", unit="ep")
     for i in bar:
-        result = episode(cfg.seed + i)
+        result = episode(cfg.seed + i, i)
         results.append(result)
         frames += result.steps
         done = sum(r.completed for r in results)

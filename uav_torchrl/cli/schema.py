@@ -8,7 +8,7 @@ a value of the wrong type fails at composition, and ``validate`` builds the data
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
@@ -47,10 +47,55 @@ class BenchConfig(TaskConfig):
     parts: list = field(default_factory=lambda: ["env"])
 
 
+@dataclass
+class DatasetConfig(TaskConfig):
+    """``uav-dataset``: fly the perturbed baseline and record scans (``uav_torchrl/data/``)."""
+
+    out: Optional[str] = None  # dataset directory; null = <run>/dataset
+    train_scans: int = 3000
+    val_scans: int = 600
+    every: int = 2  # record every k-th env step
+    max_episode_steps: int = 300
+    speed_range: list = field(default_factory=lambda: [4.0, 12.0])  # m/s, planner speed drawn per episode
+    action_noise: float = 0.05  # std of the per-step action noise (normalised actions)
+    overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("train_scans", "val_scans", "every", "max_episode_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if len(self.speed_range) != 2 or not (0 < self.speed_range[0] <= self.speed_range[1]):
+            raise ValueError(f"speed_range must be [low, high] with 0 < low <= high, got {list(self.speed_range)}")
+        if self.action_noise < 0:
+            raise ValueError(f"action_noise must be >= 0, got {self.action_noise}")
+
+
+PRETRAIN_TASKS = ("denoise", "segment")
+
+
+@dataclass
+class PretrainConfig:
+    """``uav-pretrain``: train the denoiser or the segmentation net on a scan dataset."""
+
+    task: str = "denoise"  # denoise | segment
+    data: Optional[str] = None  # dataset directory written by uav-dataset (required)
+    seed: int = 0
+    out: Optional[str] = None  # weights folder; null = the run folder
+    params: dict = field(default_factory=dict)  # task-specific training parameters (see the trainer)
+
+    def __post_init__(self) -> None:
+        if self.task not in PRETRAIN_TASKS:
+            raise ValueError(f"task must be one of {list(PRETRAIN_TASKS)}, got {self.task!r}")
+        if not self.data:
+            raise ValueError("data=PATH is required: a dataset directory written by uav-dataset")
+
+
 def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="eval_schema", node=EvalConfig)
     cs.store(name="bench_schema", node=BenchConfig)
+    cs.store(name="dataset_schema", node=DatasetConfig)
+    cs.store(name="pretrain_schema", node=PretrainConfig)
 
 
 def validate(cfg: DictConfig, schema: type) -> Any:

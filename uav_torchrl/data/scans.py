@@ -131,6 +131,7 @@ class ScanWriter:
             old = Path(tempfile.mkdtemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".old"))
             old.rmdir()
             self.path.rename(old)
+        self.tmp.chmod(0o755)  # mkdtemp makes it private
         self.tmp.rename(self.path)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)

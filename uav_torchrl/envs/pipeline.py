@@ -21,6 +21,9 @@ def build_pipeline(spec: list[dict]) -> list:
             have = [n for n in AVAILABLE if hasattr(T, n)]
             raise ValueError(f"transforms[{i}]: unknown transform {name!r}; available: {have}")
         cls = getattr(T, name)
+        for keys in ("in_keys", "out_keys"):  # YAML gives nested keys as lists: TorchRL wants tuples
+            if keys in entry:
+                entry[keys] = [tuple(k) if isinstance(k, (list, tuple)) else k for k in entry[keys]]
         pretrained = entry.pop("pretrained", False)
         try:
             out.append(cls.pretrained(**entry) if pretrained else cls(**entry))

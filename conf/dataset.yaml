@@ -1,0 +1,34 @@
+# uav-dataset: fly the baseline planner with perturbations and record LiDAR scans + simulator truth.
+# Writes a scan dataset (train/ + val/ TensorDict memmaps and meta.json; see uav_torchrl/data/scans.py)
+# to `out` (default <run>/dataset). Same seed and overrides = the same data.
+defaults:
+  - dataset_schema
+  - env: race
+  - track: random
+  - lidar: vlp16_front
+  - rival: spline
+  - reward: progress
+  - _self_
+
+seed: 0
+out: null
+train_scans: 3000
+val_scans: 600
+every: 2                     # record every k-th env step (20 Hz control: 10 scans/s of flight)
+max_episode_steps: 300       # 15 s of flight, then a new episode (and a new random track)
+speed_range: [4.0, 12.0]     # m/s, the planner's speed drawn per episode
+action_noise: 0.05           # per-step Gaussian noise on the normalised action (+ a per-episode bias)
+overwrite: false
+
+env:
+  start_jitter: {position_m: 0.5, yaw_deg: 10.0}
+  gate_jitter: {position_m: 0.3, yaw_deg: 5.0}
+rival:
+  start_offset: [5.0, 1.0, 0.0]  # ahead of the agent, so the rival drone shows in the front LiDAR
+
+hydra:
+  run:
+    dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-dataset
+  sweep:
+    dir: runs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-dataset
+    subdir: ${hydra.job.num}

@@ -1,0 +1,157 @@
+"""ScoreDenoise / score_denoise: TorchRL contract, masks, batch dims, errors; shipped weights; training."""
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Unbounded
+from torchrl.envs import Compose, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from transforms import ScoreDenoise, ScoreDenoiseNet, VoxelDownsample, score_denoise
+from transforms.denoise import WEIGHTS_PATH, knn_graph
+from transforms.testing import RandomCloudEnv
+
+
+@pytest.fixture(scope="module")
+def net():
+    torch.manual_seed(0)
+    return ScoreDenoiseNet(k=6, width=16, hidden=32, window=16).eval()
+
+
+def _cloud(b, m, seed=0, valid=0.8):
+    g = torch.Generator().manual_seed(seed)
+    pts = torch.randn(b, m, 3, generator=g) * 4 + torch.tensor([8.0, 0.0, 0.0])
+    return pts, torch.rand(b, m, generator=g) < valid
+
+
+def test_in_a_transformed_env_specs_reset_and_batch_dims(net):
+    env = TransformedEnv(RandomCloudEnv(n_points=200, batch_size=(2,), seed=1),
+                         Compose(VoxelDownsample(0.5, 64), ScoreDenoise(net, steps=2)))
+    check_env_specs(env)
+    spec = env.observation_spec["lidar", "points_dn"]
+    assert isinstance(spec, Unbounded) and spec.shape == (2, 64, 3)
+    td = env.reset()
+    assert td["lidar", "points_dn"].shape == (2, 64, 3)  # the transform runs on reset too
+    roll = env.rollout(3)
+    assert roll["next", "lidar", "points_dn"].shape == (2, 3, 64, 3)
+    keep = ~roll["next", "lidar", "mask_ds"]
+    assert torch.equal(roll["next", "lidar", "points_dn"][keep], roll["next", "lidar", "points_ds"][keep])
+
+
+def test_masks_respected_and_leading_dims(net):
+    pts, mask = _cloud(6, 40)
+    out = score_denoise(pts, mask, net, steps=2)
+    assert out.shape == pts.shape and out.dtype == pts.dtype
+    assert torch.equal(out[~mask], pts[~mask])  # invalid points untouched
+    assert not torch.equal(out[mask], pts[mask])
+    garbage = pts.clone()
+    garbage[~mask] = float("nan")  # invalid points are never neighbours, whatever they hold
+    out2 = score_denoise(garbage, mask, net, steps=2)
+    torch.testing.assert_close(out2[mask], out[mask])
+    nested = score_denoise(pts.view(2, 3, 40, 3), mask.view(2, 3, 40), net, steps=2)
+    torch.testing.assert_close(nested.view(6, 40, 3), out)
+    single = score_denoise(pts[4], mask[4], net, steps=2)
+    torch.testing.assert_close(single, out[4], rtol=1e-5, atol=1e-6)
+    assert torch.equal(score_denoise(pts, mask, net, steps=0), pts)
+    td = TensorDict({"lidar": {"points_ds": pts, "mask_ds": mask}}, [6])
+    torch.testing.assert_close(ScoreDenoise(net, steps=2)(td)["lidar", "points_dn"], out)
+
+
+def test_knn_never_picks_invalid_points():
+    pts, mask = _cloud(3, 50, seed=2, valid=0.3)
+    for window in (0, 8):
+        idx = knn_graph(pts, mask, 6, window)
+        ok = torch.gather(mask.unsqueeze(1).expand(-1, 50, -1), 2, idx)
+        self_idx = torch.arange(50).view(1, 50, 1)
+        assert torch.all(ok | (idx == self_idx))
+    exact = knn_graph(pts, torch.ones_like(mask), 4, 0)
+    d = torch.cdist(pts, pts).topk(4, largest=False).indices
+    assert torch.equal(exact.sort(-1).values, d.sort(-1).values)
+
+
+def test_bad_inputs_raise_clearly(net, tmp_path):
+    pts, mask = _cloud(2, 10)
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., N, 3\)"):
+        score_denoise(pts[..., :2], mask, net)
+    with pytest.raises(ValueError, match="mask must have shape"):
+        score_denoise(pts, mask[:, :5], net)
+    bad = pts.clone()
+    bad[0, 0] = float("inf")
+    m = mask.clone()
+    m[0, 0] = True
+    with pytest.raises(ValueError, match="non-finite"):
+        score_denoise(bad, m, net)
+    with pytest.raises(ValueError, match="ScoreDenoiseNet"):
+        score_denoise(pts, mask, model=torch.nn.Linear(3, 3))
+    with pytest.raises(ValueError, match="steps"):
+        ScoreDenoise(net, steps=-1)
+    with pytest.raises(FileNotFoundError, match="uav-pretrain task=denoise"):
+        ScoreDenoise.from_file(tmp_path / "missing.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a ScoreDenoise weights file"):
+        ScoreDenoise.from_file(tmp_path / "junk.pt")
+    env = TransformedEnv(RandomCloudEnv(n_points=20), ScoreDenoise(net))  # no points_ds key in the spec
+    with pytest.raises(KeyError, match="points_ds"):
+        env.observation_spec
+
+
+def _sim_scans(n=12, seed=5):
+    """Fresh scans from the simulator (random track, rival on), as a scan-dataset TensorDict."""
+    from uav_torchrl.data.collect import PerturbedBaseline
+    from uav_torchrl.envs.gate_race import GateRaceEnv
+
+    env = GateRaceEnv(track="random", rival={"enabled": True, "start_offset": [5.0, 1.0, 0.0]})
+    policy = PerturbedBaseline(env, 0.05)
+    obs, info = env.reset(seed=seed)
+    policy.reset(np.random.default_rng(seed), 8.0)
+    rows = []
+    for t in range(4 * n):
+        if t % 4 == 0:
+            rows.append((obs["lidar"]["points"], obs["lidar"]["mask"] != 0, info["truth_points"], info["truth_labels"]))
+        obs, _, term, trunc, info = env.step(policy())
+        if term or trunc:
+            obs, info = env.reset(seed=seed + t + 1)
+            policy.reset(np.random.default_rng(seed + t), 8.0)
+    env.close()
+    cols = [torch.as_tensor(np.stack(c)) for c in zip(*rows)]
+    return TensorDict(dict(zip(("points", "mask", "truth_points", "truth_labels"), cols)), [len(rows)])
+
+
+def test_shipped_weights_reduce_chamfer_on_fresh_scans():
+    from uav_torchrl.bench.denoise_quality import chamfer, downsampled_pairs
+
+    assert WEIGHTS_PATH.is_file() and WEIGHTS_PATH.stat().st_size < 1_000_000
+    dn = ScoreDenoise.pretrained()
+    assert dn.steps >= 1 and isinstance(dn.model, ScoreDenoiseNet)
+    p, m, c, cm = downsampled_pairs(_sim_scans())
+    keep = (m.sum(1) > 0) & (cm.sum(1) > 0)
+    p, m, c, cm = p[keep], m[keep], c[keep], cm[keep]
+    td = dn(TensorDict({"lidar": {"points_ds": p, "mask_ds": m}}, [len(p)]))
+    before = torch.nanmean(chamfer(p, m, c, cm))
+    after = torch.nanmean(chamfer(td["lidar", "points_dn"], m, c, cm))
+    assert after < 0.9 * before, (float(before), float(after))
+
+
+def test_tiny_training_run_lowers_the_loss(tmp_path):
+    from uav_torchrl.data import ScanWriter, load_scans
+    from uav_torchrl.models.denoise_training import train_denoise
+
+    scans = _sim_scans(n=16, seed=9)
+    rays = scans["points"].shape[1]
+    with ScanWriter(tmp_path / "ds", rays, {"train": 12, "val": 4}) as w:
+        for i in range(16):
+            split = "train" if i < 12 else "val"
+            w.add(split, scans["points"][i].numpy(), scans["mask"][i].numpy(), scans["truth_points"][i].numpy(),
+                  scans["truth_labels"][i].numpy(), np.array([0, 0, 0, 0, 0, 0, 1], np.float32), i // 8)
+        w.close({"seed": 9})
+    assert len(load_scans(tmp_path / "ds", "val")) == 4
+    params = {"iterations": 60, "batch_size": 4, "lr": 3e-3, "log_every": 20,
+              "net": {"k": 6, "width": 16, "hidden": 32, "window": 16}}
+    metrics = train_denoise(tmp_path / "ds", tmp_path / "out", params, seed=0)
+    assert metrics["loss_last"] < metrics["loss_first"]
+    loaded = ScoreDenoise.from_file(tmp_path / "out" / "denoise.pt")
+    assert loaded.model.config["width"] == 16 and loaded.steps == metrics["best_steps"]
+    assert (tmp_path / "out" / "denoise_metrics.json").is_file()
+    with pytest.raises(ValueError, match="unknown denoise params"):
+        train_denoise(tmp_path / "ds", tmp_path / "out", {"nope": 1}, seed=0)

@@ -1,0 +1,242 @@
+"""PointNet encoder, PointSegmentation transform, shipped weights, and the segmentation trainer."""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Binary, Categorical, Unbounded
+from torchrl.envs import Compose, TransformedEnv
+from torchrl.envs.transforms import Transform
+from torchrl.envs.utils import check_env_specs
+
+import transforms
+from transforms import PointNetEncoder, PointSegmentation, VoxelDownsample, load_pointnet_encoder, segment_points
+from transforms.pointnet import PointSegNet, WEIGHTS_DIR
+from transforms.testing import RandomCloudEnv
+
+
+def small_net(seed=0) -> PointSegNet:
+    torch.manual_seed(seed)
+    return PointSegNet(PointNetEncoder(widths=(16, 32, 64)), (32, 16)).eval()
+
+
+# ---- encoder --------------------------------------------------------------------------------------------
+def test_encoder_masked_max_pool_ignores_invalid_points():
+    enc = PointNetEncoder().eval()
+    pts = torch.randn(2, 3, 100, 3) * 5
+    mask = torch.rand(2, 3, 100) < 0.6
+    g, local = enc(pts, mask)
+    assert g.shape == (2, 3, 256) and local.shape == (2, 3, 100, 64)
+    other = torch.where(mask.unsqueeze(-1), pts, torch.randn_like(pts) * 100)
+    other[~mask] = float("nan")  # invalid points may hold anything, NaN included
+    g2, local2 = enc(other, mask)
+    torch.testing.assert_close(g, g2)
+    torch.testing.assert_close(local, local2)
+    assert torch.equal(local2[~mask], torch.zeros_like(local2[~mask]))
+
+
+def test_encoder_permutation_invariant_and_empty_cloud_gives_zeros():
+    enc = PointNetEncoder(tnet=True).eval()
+    pts, mask = torch.randn(4, 64, 3), torch.rand(4, 64) < 0.7
+    mask[3] = False
+    g, local = enc(pts, mask)
+    perm = torch.randperm(64)
+    gp, localp = enc(pts[:, perm], mask[:, perm])
+    torch.testing.assert_close(g, gp, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(local[:, perm], localp, rtol=1e-5, atol=1e-6)
+    assert torch.isfinite(g).all() and torch.equal(g[3], torch.zeros(256))
+    assert PointNetEncoder(widths=(8, 4))(pts)[0].shape == (4, 4)  # mask=None: all valid
+
+
+def test_encoder_bad_input_raises():
+    enc = PointNetEncoder()
+    with pytest.raises(ValueError, match=r"\(\.\.\., N, 3\)"):
+        enc(torch.randn(10, 2))
+    with pytest.raises(ValueError, match="non-finite"):
+        enc(torch.tensor([[0.0, float("inf"), 1.0]]), torch.tensor([True]))
+    with pytest.raises(ValueError, match="widths"):
+        PointNetEncoder(widths=())
+
+
+def test_segnet_with_local_moments_is_equivariant_and_ignores_invalid_points():
+    torch.manual_seed(0)
+    net = PointSegNet(PointNetEncoder(widths=(16, 32)), (16,), moments=(1.0, 3.0)).eval()
+    pts, mask = torch.randn(2, 50, 3) * 2, torch.rand(2, 50) < 0.8
+    with torch.no_grad():
+        logits = net(pts, mask)[0]
+        perm = torch.randperm(50)
+        torch.testing.assert_close(net(pts[:, perm], mask[:, perm])[0], logits[:, perm], rtol=1e-4, atol=1e-5)
+        other = torch.where(mask.unsqueeze(-1), pts, torch.full_like(pts, float("nan")))
+        torch.testing.assert_close(net(other, mask)[0][mask], logits[mask])
+
+
+# ---- segment_points and the transform -------------------------------------------------------------------
+def test_segment_points_shapes_invalid_label_and_keep():
+    net = small_net()
+    pts, mask = torch.randn(2, 5, 40, 3) * 4, torch.rand(2, 5, 40) < 0.5
+    labels, keep, feats = segment_points(pts, mask, net, keep_classes=(0, 1, 2), return_features=True)
+    assert labels.shape == (2, 5, 40) and labels.dtype == torch.int64 and keep.dtype == torch.bool
+    assert torch.equal(keep, mask)  # every class kept -> keep == validity
+    assert (labels[~mask] == 0).all() and labels.max() < 3
+    assert feats.shape == (2, 5, 64)
+    labels1, keep1 = segment_points(pts, mask, net)
+    assert torch.equal(keep1, mask & (labels1 > 0)) and torch.equal(labels1, labels)
+
+
+def test_transform_in_env_specs_batch_dims_and_reset():
+    net = small_net()
+    seg = PointSegmentation(model=net, out_keys=[("lidar", "labels"), ("lidar", "keep"), ("lidar", "features")])
+    env = TransformedEnv(RandomCloudEnv(n_points=200, batch_size=(3,), seed=1), Compose(VoxelDownsample(0.5, 64), seg))
+    check_env_specs(env)
+    spec = env.observation_spec
+    assert isinstance(spec["lidar", "labels"], Categorical) and spec["lidar", "labels"].shape == (3, 64)
+    assert isinstance(spec["lidar", "keep"], Binary) and spec["lidar", "keep"].dtype == torch.bool
+    assert isinstance(spec["lidar", "features"], Unbounded) and spec["lidar", "features"].shape == (3, 64)
+    td = env.reset()  # runs on reset too (Transform._reset is a no-op upstream)
+    assert td["lidar", "labels"].shape == (3, 64) and td["lidar", "features"].shape == (3, 64)
+    assert not (td["lidar", "keep"] & ~td["lidar", "mask_ds"]).any()
+    roll = env.rollout(3)
+    assert roll["next", "lidar", "labels"].shape == (3, 3, 64)
+
+
+def test_transform_contract_exports_pickle():
+    for name in ("PointSegmentation", "PointNetEncoder", "segment_points", "load_pointnet_encoder"):
+        assert name in transforms.__all__
+    assert issubclass(PointSegmentation, Transform) and PointSegmentation._reset is not Transform._reset
+    assert "In:" in PointSegmentation.__doc__ and "Out:" in PointSegmentation.__doc__
+    seg = PointSegmentation(model=small_net())
+    copy = pickle.loads(pickle.dumps(seg))
+    td = TensorDict({"lidar": {"points_ds": torch.randn(2, 30, 3), "mask_ds": torch.ones(2, 30, dtype=torch.bool)}}, [2])
+    assert torch.equal(seg(td.clone())["lidar", "labels"], copy(td.clone())["lidar", "labels"])
+
+
+def test_bad_arguments_and_inputs_raise(tmp_path):
+    with pytest.raises(ValueError, match="not found"):
+        PointSegmentation(weights=tmp_path / "missing.pt")
+    with pytest.raises(ValueError, match="not found"):
+        load_pointnet_encoder(tmp_path / "missing.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="could not be read"):
+        PointSegmentation(weights=tmp_path / "junk.pt")
+    with pytest.raises(ValueError, match="exactly one"):
+        PointSegmentation()
+    with pytest.raises(ValueError, match="keep_classes"):
+        PointSegmentation(model=small_net(), keep_classes=(5,))
+    seg = PointSegmentation(model=small_net())
+    bad = TensorDict({"lidar": {"points_ds": torch.randn(2, 30, 2), "mask_ds": torch.ones(2, 30, dtype=torch.bool)}}, [2])
+    with pytest.raises(ValueError, match=r"\(\.\.\., N, 3\)"):
+        seg(bad)
+    pts = torch.randn(30, 3)
+    pts[4, 1] = float("nan")
+    with pytest.raises(ValueError, match="non-finite"):
+        segment_points(pts, torch.ones(30, dtype=torch.bool), small_net())
+    with pytest.raises(ValueError, match="mask must have shape"):
+        segment_points(torch.randn(30, 3), torch.ones(29, dtype=torch.bool), small_net())
+
+
+# ---- shipped weights on freshly simulated scans ---------------------------------------------------------
+def simulated_scans(n_scans=24, every=3, seed=11):
+    from uav_torchrl.envs.baseline import BaselinePolicy
+    from uav_torchrl.envs.gate_race import GateRaceEnv
+
+    env = GateRaceEnv(track="soccer_easy", rival={"enabled": True, "start_offset": (6.0, 0.5, 0.3)})
+    env.rival_params = dataclasses.replace(env.rival_params, max_speed=7.0)  # the rival flies ahead, slower
+    pts, msk, lab = [], [], []
+    obs, info = env.reset(seed=seed)
+    env.rival_params = dataclasses.replace(env.rival_params, max_speed=10.0)
+    policy = BaselinePolicy(env)
+    policy.reset()
+    for step in range(n_scans * every):
+        if step % every == 0:
+            pts.append(obs["lidar"]["points"])
+            msk.append(obs["lidar"]["mask"] != 0)
+            lab.append(info["truth_labels"])
+        obs, _, term, trunc, info = env.step(policy())
+        if term or trunc:
+            break
+    env.close()
+    return tuple(torch.as_tensor(np.stack(a)) for a in (pts, msk, lab))
+
+
+def test_shipped_weights_label_simulated_scans():
+    assert (WEIGHTS_DIR / "segment.pt").stat().st_size <= 2_000_000
+    assert (WEIGHTS_DIR / "pointnet_encoder.pt").stat().st_size <= 2_000_000
+    seg = PointSegmentation.pretrained(out_keys=[("lidar", "labels"), ("lidar", "keep"), ("lidar", "features")])
+    meta = seg.model.meta
+    enc = load_pointnet_encoder()
+    for a, b in zip(enc.state_dict().values(), seg.model.encoder.state_dict().values()):
+        assert torch.equal(a, b)  # the encoder file is the segmentation net's encoder
+    pts, msk, truth = simulated_scans()
+    raw = TensorDict({"lidar": {"points": pts, "mask": msk}}, [len(pts)])
+    td = seg(VoxelDownsample(meta["voxel_size"], meta["num_points"], subsample="random")(raw))
+    # label each raw return by its voxel's prediction: nearest centroid
+    ds, dmask = td["lidar", "points_ds"], td["lidar", "mask_ds"]
+    dist = torch.cdist(pts, ds).masked_fill(~dmask.unsqueeze(1), float("inf"))
+    pred = td["lidar", "labels"].gather(1, dist.argmin(-1))
+    valid = msk & (truth >= 0)
+    gate_t, gate_p = (truth == 1) & valid, (pred == 1) & valid
+    iou = (gate_t & gate_p).sum() / (gate_t | gate_p).sum()
+    chance = gate_t.sum() / valid.sum()  # IoU of labelling everything "gate"
+    assert gate_t.sum() > 50, "the test flight saw too few gate points"
+    assert iou > max(0.75, 3 * chance), f"gate IoU {iou:.3f} (chance {chance:.3f})"  # shipped: ~0.95
+    drone_t, drone_p = (truth == 2) & valid, (pred == 2) & valid
+    assert drone_t.sum() > 20, "the test flight saw too few drone points"
+    assert (drone_t & drone_p).sum() / (drone_t | drone_p).sum() > 0.5  # shipped: ~0.95
+    assert td["lidar", "features"].shape == (len(pts), enc.out_dim)
+
+
+# ---- training -------------------------------------------------------------------------------------------
+def tiny_dataset(path, rays=256, counts=(24, 8)):
+    """Ground plane (0), a box (1) and a small cluster (2) per scan, in the load_scans format."""
+    from uav_torchrl.data.scans import ScanWriter
+
+    g = torch.Generator().manual_seed(0)
+    with ScanWriter(path, rays=rays, counts={"train": counts[0], "val": counts[1]}) as w:
+        for split, n in zip(("train", "val"), counts):
+            for i in range(n):
+                p = torch.rand(rays, 3, generator=g) * torch.tensor([20.0, 20.0, 0.0]) + torch.tensor([1.0, -10.0, -1.5])
+                lab = torch.zeros(rays, dtype=torch.int64)
+                box = torch.rand(3, generator=g) * 6 + torch.tensor([4.0, -3.0, 0.0])
+                p[:96] = box + torch.rand(96, 3, generator=g) * torch.tensor([0.2, 1.6, 1.6])
+                lab[:96] = 1
+                p[96:112] = box + torch.tensor([0.0, 3.0, 0.5]) + torch.rand(16, 3, generator=g) * 0.3
+                lab[96:112] = 2
+                mask = torch.rand(rays, generator=g) < 0.95
+                lab = torch.where(mask, lab, -1)
+                p = torch.where(mask.unsqueeze(-1), p, 0.0)
+                w.add(split, p.numpy(), mask.numpy(), p.numpy(), lab.numpy(), np.zeros(7, np.float32), i)
+        w.close({"seed": 0})
+    return path
+
+
+def test_tiny_training_lowers_loss_and_writes_loadable_weights(tmp_path):
+    from uav_torchrl.models.segmentation_training import train_segmentation
+
+    data = tiny_dataset(tmp_path / "scans")
+    params = {"epochs": 4, "lr": 3e-3, "batch_size": 8, "num_points": 128, "voxel_size": 0.2,
+              "widths": (16, 32, 64), "head_widths": (32, 16)}
+    m = train_segmentation(data, tmp_path / "out", params, seed=0)
+    assert m["train_loss"][-1] < m["train_loss"][0]
+    for key in ("background_iou", "gate_iou", "drone_iou", "miou"):
+        assert 0.0 <= m[key] <= 1.0
+    assert 0.0 <= m["ground_removal"]["object_iou"] <= 1.0
+    seg = PointSegmentation(weights=tmp_path / "out" / "segment.pt")
+    assert seg.model.meta["voxel_size"] == 0.2 and seg.model.encoder.widths == (16, 32, 64)
+    assert load_pointnet_encoder(tmp_path / "out" / "pointnet_encoder.pt").out_dim == 64
+    assert not list((tmp_path / "out").glob(".*tmp"))  # atomic writes leave no temp file
+    with pytest.raises(ValueError, match="unknown segmentation params"):
+        train_segmentation(data, tmp_path / "out", {"epoch": 1})
+
+
+@pytest.mark.slow
+def test_segmentation_table_on_tiny_dataset(tmp_path):
+    from uav_torchrl.bench.segmentation_quality import format_table, segmentation_table
+
+    rows = segmentation_table(tiny_dataset(tmp_path / "scans"), repeats=3)
+    assert [r["name"] for r in rows] == ["PointSegmentation", "GroundRemoval"]
+    assert all(r["ms_per_scan"] > 0 for r in rows) and "gate_iou" in format_table(rows)

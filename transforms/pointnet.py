@@ -1,0 +1,274 @@
+"""PointNet for masked, fixed-size clouds: the encoder (shared MLP + masked max pool) and a segmentation net.
+
+``PointNetEncoder`` is "the pre-trained PointNet" of the project: it is trained inside
+``PointSegNet`` (see ``uav_torchrl.models.segmentation_training``) and saved on its own, so that a
+policy can load it with :func:`load_pointnet_encoder`. Weight files are ``torch.save``'d dicts
+``{"kind", "config", "state_dict", "meta"}`` that load with ``weights_only=True``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from ._checks import check_cloud, check_int_at_least
+
+__all__ = ["PointNetEncoder", "PointSegNet", "load_pointnet_encoder", "masked_max_pool", "WEIGHTS_DIR"]
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+ENCODER_FILE = "pointnet_encoder.pt"
+
+
+def masked_max_pool(features: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Max of non-negative (B, N, F) ``features`` over the points where ``mask`` (B, N) is True.
+
+    The features come out of a ReLU (>= 0), so zeroing the invalid ones and taking the plain max
+    is exact, ignores whatever the invalid points hold (NaN included) and gives zeros, not -inf,
+    for a cloud without a valid point.
+    """
+    return torch.where(mask.unsqueeze(-1), features, 0.0).amax(dim=-2)
+
+
+def _widths(widths) -> tuple[int, ...]:
+    try:
+        out = tuple(check_int_at_least("widths[i]", w, 1) for w in widths)
+    except TypeError:
+        raise ValueError(f"widths must be a sequence of positive integers, got {widths!r}") from None
+    if not out:
+        raise ValueError("widths must hold at least one layer width")
+    return out
+
+
+class _SharedMLP(nn.Module):
+    """Per-point Linear -> (LayerNorm) -> ReLU layers; returns every layer's output."""
+
+    def __init__(self, in_dim: int, widths: tuple[int, ...], layernorm: bool):
+        super().__init__()
+        dims = (in_dim, *widths)
+        self.linears = nn.ModuleList(nn.Linear(a, b) for a, b in zip(dims[:-1], dims[1:]))
+        self.norms = nn.ModuleList(nn.LayerNorm(w) if layernorm else nn.Identity() for w in widths)
+
+    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+        outs = []
+        for lin, norm in zip(self.linears, self.norms):
+            x = F.relu(norm(lin(x)))
+            outs.append(x)
+        return outs
+
+
+class _TNet(nn.Module):
+    """PointNet's input T-Net: a small PointNet regressing a (in_dim x in_dim) transform, identity at init."""
+
+    def __init__(self, in_dim: int, layernorm: bool):
+        super().__init__()
+        self.in_dim = in_dim
+        self.mlp = _SharedMLP(in_dim, (64, 128), layernorm)
+        self.head = nn.Sequential(nn.Linear(128, 64), nn.ReLU(), nn.Linear(64, in_dim * in_dim))
+        nn.init.zeros_(self.head[-1].weight)
+        nn.init.zeros_(self.head[-1].bias)
+
+    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        g = masked_max_pool(self.mlp(x)[-1], mask)
+        t = self.head(g).view(-1, self.in_dim, self.in_dim) + torch.eye(self.in_dim, dtype=x.dtype, device=x.device)
+        return torch.bmm(x, t)
+
+
+class PointNetEncoder(nn.Module):
+    """PointNet encoder: shared per-point MLP (Linear -> LayerNorm -> ReLU), max pool over valid points.
+
+    In: ``points`` (..., N, in_dim) float and ``mask`` (..., N) bool (or ``None``: all valid); any
+    leading batch dims. Invalid points may hold anything (they never reach the output).
+    Out: ``(global, per_point)``: ``global`` (..., F) with F = ``widths[-1]``, the max of the last
+    layer over the valid points (zeros for a cloud without a valid point), and ``per_point``
+    (..., N, F_local) with F_local = ``widths[local_layer]``, the per-point features of that layer
+    (zeros at invalid points). ``tnet=True`` adds PointNet's input T-Net (off by default, as in
+    ManiSkill's RL PointNet). Permutation invariant in the points.
+    """
+
+    def __init__(self, in_dim: int = 3, widths=(64, 128, 256), layernorm: bool = True, tnet: bool = False,
+                 local_layer: int = 0):
+        super().__init__()
+        self.in_dim = check_int_at_least("in_dim", in_dim, 1)
+        self.widths = _widths(widths)
+        if not -len(self.widths) <= int(local_layer) < len(self.widths):
+            raise ValueError(f"local_layer must index widths={self.widths}, got {local_layer}")
+        self.local_layer = int(local_layer) % len(self.widths)
+        self.layernorm, self.use_tnet = bool(layernorm), bool(tnet)
+        self.tnet = _TNet(self.in_dim, self.layernorm) if self.use_tnet else None
+        self.mlp = _SharedMLP(self.in_dim, self.widths, self.layernorm)
+
+    @property
+    def out_dim(self) -> int:
+        return self.widths[-1]
+
+    @property
+    def local_dim(self) -> int:
+        return self.widths[self.local_layer]
+
+    def config(self) -> dict:
+        return {"in_dim": self.in_dim, "widths": list(self.widths), "layernorm": self.layernorm,
+                "tnet": self.use_tnet, "local_layer": self.local_layer}
+
+    def point_features(self, points: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(local, last) per-point features of flat (B, N, in_dim) points, bool mask (B, N); unchecked."""
+        x = torch.where(mask.unsqueeze(-1), points, 0.0)  # invalid points may hold NaN/inf
+        if self.tnet is not None:
+            x = self.tnet(x, mask)
+        outs = self.mlp(x)
+        return outs[self.local_layer], outs[-1]
+
+    def forward(self, points: torch.Tensor, mask: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        if points.ndim < 2 or points.shape[-1] != self.in_dim:
+            raise ValueError(f"points must have shape (..., N, {self.in_dim}), got {tuple(points.shape)}")
+        mask = _check_mask(points, mask)
+        batch, n = points.shape[:-2], points.shape[-2]
+        b = math.prod(batch)
+        pts, msk = points.reshape(b, n, self.in_dim), mask.reshape(b, n)
+        local, last = self.point_features(pts, msk)
+        glob = masked_max_pool(last, msk)
+        local = torch.where(msk.unsqueeze(-1), local, 0.0)
+        return glob.reshape(*batch, -1), local.reshape(*batch, n, -1)
+
+
+def _check_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    if points.shape[-1] == 3:
+        return check_cloud(points, mask)
+    if not points.is_floating_point():
+        raise ValueError(f"points must be a floating tensor, got {points.dtype}")
+    if mask is None:
+        return torch.ones(points.shape[:-1], dtype=torch.bool, device=points.device)
+    if tuple(mask.shape) != tuple(points.shape[:-1]):
+        raise ValueError(f"mask must have shape {tuple(points.shape[:-1])}, got {tuple(mask.shape)}")
+    return mask if mask.dtype == torch.bool else mask != 0
+
+
+def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float = 0.15, per_m: float = 0.04) -> torch.Tensor:
+    """Local shape features (B, N, 10 * len(scales)) of each point from its weighted neighbourhood.
+
+    For each scale s, neighbour j of point i weighs ``max(0, 1 - |p_j - p_i|^2 / sigma_i^2)`` with
+    ``sigma_i = s * max(base, per_m * |p_i|)`` (neighbourhoods grow with range like the ray spacing);
+    only valid neighbours count. Features: log of the weight sum, the weighted mean offset / sigma_i (3)
+    and the weighted covariance / sigma_i^2 (6: xx yy zz xy xz yz). All with matmuls (no kNN sort; a compact kernel, not exp,
+    whose underflow is slow on CPU).
+    ``points`` must be zero at invalid entries.
+    """
+    m = mask.to(points.dtype)
+    sq = (points * points).sum(-1)
+    d2 = torch.baddbmm(sq.unsqueeze(-1) + sq.unsqueeze(-2), points, points.transpose(1, 2), alpha=-2.0).clamp_min_(0)
+    x, y, z = points.unbind(-1)
+    q = torch.stack([torch.ones_like(x), x, y, z, x * x, y * y, z * z, x * y, x * z, y * z], dim=-1) * m.unsqueeze(-1)
+    sig = (points.norm(dim=-1) * per_m).clamp_min(base)
+    feats = []
+    for s in scales:
+        inv = (-1.0 / (s * sig) ** 2).unsqueeze(-1)  # (B, N, 1)
+        w = (d2 * inv).add_(1.0).clamp_min_(0.0)
+        mom = torch.bmm(w, q)  # (B, N, 10)
+        c = mom[..., :1].clamp_min(1e-6)
+        mean = mom[..., 1:4] / c
+        sec = mom[..., 4:] / c
+        mx, my, mz = mean.unbind(-1)
+        outer = torch.stack([mx * mx, my * my, mz * mz, mx * my, mx * mz, my * mz], dim=-1)
+        ss = (s * sig).unsqueeze(-1)
+        feats += [c.log(), (mean - points) / ss, (sec - outer) / (ss * ss)]
+    return torch.cat(feats, dim=-1)
+
+
+class PointSegNet(nn.Module):
+    """PointNet segmentation net: per-point local features ++ global feature -> per-point MLP -> classes.
+
+    In: ``points`` (B, N, 3) float, ``mask`` (B, N) bool (flat batch; see ``segment_points`` for any
+    batch dims and checks). Out: ``(logits, global, last)``: ``logits`` (B, N, num_classes), the
+    encoder's global feature (B, F) and its last-layer per-point features (B, N, F). The first head
+    layer is split into a per-point part and a per-cloud part (``W [l; g] = W_l l + W_g g``), so the
+    global feature is projected once per cloud. ``moments`` (scales, e.g. ``(1.0, 3.0)``) adds local
+    shape features per point (:func:`local_moments` through a small MLP), which plain PointNet lacks;
+    the encoder itself stays a plain PointNet.
+    """
+
+    def __init__(self, encoder: PointNetEncoder | None = None, head_widths=(128, 64), num_classes: int = 3,
+                 moments=(), moment_width: int = 64):
+        super().__init__()
+        self.encoder = encoder if encoder is not None else PointNetEncoder()
+        self.head_widths = _widths(head_widths)
+        self.num_classes = check_int_at_least("num_classes", num_classes, 2)
+        self.moments = tuple(float(v) for v in moments)
+        if any(not v > 0 for v in self.moments):
+            raise ValueError(f"moments must be positive scales, got {moments!r}")
+        self.moment_width = check_int_at_least("moment_width", moment_width, 1)
+        ln = self.encoder.layernorm
+        h0 = self.head_widths[0]
+        self.local_proj = nn.Linear(self.encoder.local_dim, h0)
+        self.global_proj = nn.Linear(self.encoder.out_dim, h0, bias=False)
+        self.moment_mlp = _SharedMLP(10 * len(self.moments), (self.moment_width,), ln) if self.moments else None
+        self.moment_proj = nn.Linear(self.moment_width, h0, bias=False) if self.moments else None
+        self.norm0 = nn.LayerNorm(h0) if ln else nn.Identity()
+        self.rest = _SharedMLP(h0, self.head_widths[1:], ln) if len(self.head_widths) > 1 else None
+        self.out = nn.Linear(self.head_widths[-1], self.num_classes)
+
+    def config(self) -> dict:
+        return {"encoder": self.encoder.config(), "head_widths": list(self.head_widths),
+                "num_classes": self.num_classes, "moments": list(self.moments), "moment_width": self.moment_width}
+
+    def forward(self, points: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Returns ``(logits (B,N,C), global (B,F), last-layer point features (B,N,F))``."""
+        local, last = self.encoder.point_features(points, mask)
+        glob = masked_max_pool(last, mask)
+        h = self.local_proj(local) + self.global_proj(glob).unsqueeze(-2)
+        if self.moments:
+            x = torch.where(mask.unsqueeze(-1), points, 0.0)
+            h = h + self.moment_proj(self.moment_mlp(local_moments(x, mask, self.moments))[-1])
+        h = F.relu(self.norm0(h))
+        if self.rest is not None:
+            h = self.rest(h)[-1]
+        return self.out(h), glob, last
+
+    @classmethod
+    def from_config(cls, config: dict) -> "PointSegNet":
+        enc = PointNetEncoder(**config["encoder"])
+        return cls(enc, config["head_widths"], config["num_classes"], config.get("moments", ()),
+                   config.get("moment_width", 64))
+
+
+def save_weights(module: nn.Module, kind: str, path: str | os.PathLike, meta: dict | None = None) -> Path:
+    """Write ``{"kind", "config", "state_dict", "meta"}`` to ``path`` atomically (temp file + ``os.replace``).
+
+    ``meta`` (plain numbers/strings/lists) records e.g. the preprocessing the net was trained with.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    state = {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
+    torch.save({"kind": kind, "config": module.config(), "state_dict": state, "meta": dict(meta or {})}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_weights(path: str | os.PathLike, kind: str) -> dict:
+    """Read a weight file written by :func:`save_weights`; clear ``ValueError``s when missing or wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(
+            f"weights file {str(path)!r} not found; train one with `uav-pretrain task=segment` "
+            f"(uav_torchrl.models.segmentation_training.train_segmentation) or pass another path"
+        )
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - any unreadable file gets the same clear message
+        raise ValueError(f"weights file {str(path)!r} could not be read: {err}") from err
+    if not isinstance(blob, dict) or blob.get("kind") != kind or "state_dict" not in blob:
+        got = blob.get("kind") if isinstance(blob, dict) else type(blob).__name__
+        raise ValueError(f"weights file {str(path)!r} holds {got!r}, expected a {kind!r} file")
+    return blob
+
+
+def load_pointnet_encoder(path: str | os.PathLike | None = None) -> PointNetEncoder:
+    """The pre-trained encoder (eval mode) from ``path``, by default ``transforms/weights/pointnet_encoder.pt``."""
+    blob = load_weights(WEIGHTS_DIR / ENCODER_FILE if path is None else path, "pointnet_encoder")
+    enc = PointNetEncoder(**blob["config"])
+    enc.load_state_dict(blob["state_dict"])
+    return enc.eval()

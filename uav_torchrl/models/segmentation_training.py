@@ -1,0 +1,255 @@
+"""Train the PointNet segmentation net (background / gate / drone) on recorded scans; IoU metrics.
+
+Preprocessing is what ``PointSegmentation`` sees in the pipeline: ``VoxelDownsample`` of the NOISY scan
+to ``num_points`` centroids (grid origin (0, 0, 0), ``subsample="random"``).
+
+Labels of the raw noisy points: the truth label of the point's ray, except a return farther than
+``spurious_m`` from its ray's truth point, or one on a ray that hit nothing (truth -1, mask 1): those
+are sensor artefacts (spurious returns) and count as background (0), which is what the keep-mask
+should drop. Label of a voxel centroid: the MAJORITY label of the noisy points in its voxel; ties go to
+the rarer class (drone > gate > background). A centroid whose voxel cannot be matched (float rounding
+at a cell boundary; none seen in practice) is ignored (-1) in loss and metrics.
+
+The net is ``transforms.pointnet.PointSegNet`` (plain PointNet by default; ``moments`` adds local-shape
+features at about twice the CPU cost). Loss: cross-entropy weighted by ``freq ** -class_weight_power``;
+Adam with a one-cycle schedule; light yaw augmentation. Metrics are IoUs over the valid downsampled
+points of ALL held-out scans pooled (not a per-scan mean). The shipped ``transforms/weights`` came
+from ``train_segmentation(data, out, {}, seed=0)`` (these DEFAULTS) on 4,000 train / 1,000 val scans.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+from transforms import ransac_ground_mask, voxel_downsample
+from transforms.pointnet import ENCODER_FILE, PointNetEncoder, PointSegNet, save_weights
+from transforms.segmentation import CLASSES, SEGMENT_FILE
+
+__all__ = ["DEFAULTS", "train_segmentation", "prepare_split", "confusion", "iou_from_confusion", "ground_removal_iou"]
+
+DEFAULTS = {
+    "epochs": 8,
+    "lr": 2e-3,
+    "batch_size": 32,
+    "num_points": 512,
+    "voxel_size": 0.15,
+    "widths": (64, 128, 256),
+    "head_widths": (128, 64),
+    "moments": (),  # local-shape feature scales of PointSegNet, e.g. (1.0, 3.0); () = plain PointNet
+    "class_weight_power": 0.25,  # weight_c = freq_c ** -power (normalised): gates and drones are rare
+    "augment_yaw_deg": 10.0,  # random rotation about the body z axis during training
+    "augment_tilt_deg": 0.0,  # random roll and pitch (each uniform in +-this) during training
+    "spurious_m": 0.3,
+    "max_train": None,  # cap on scans per split (None = all)
+    "max_val": None,
+    "threads": 1,
+}
+NUM_CLASSES = len(CLASSES)
+
+
+def _load(data_dir: Path, split: str):
+    from ..data.scans import load_scans
+
+    return load_scans(data_dir, split)
+
+
+def point_labels(points, mask, truth_points, truth_labels, spurious_m: float) -> torch.Tensor:
+    """(B, R) labels of the noisy returns: 0/1/2, background for spurious returns, -1 where mask is False."""
+    far = (points - truth_points).norm(dim=-1) > spurious_m
+    lab = torch.where((truth_labels < 0) | far, 0, truth_labels)
+    return torch.where(mask, lab, -1)
+
+
+def voxel_labels(points, labels, centroids, cmask, voxel_size: float) -> torch.Tensor:
+    """Majority label (B, M) of the noisy points (B, R, 3) in the voxel of each centroid (B, M, 3)."""
+    b = points.shape[0]
+    valid = labels >= 0
+    cp = torch.floor(points.double() / voxel_size).long()
+    cc = torch.floor(centroids.double() / voxel_size).long()
+    lo = torch.minimum(cp[valid].amin(0), cc[cmask].amin(0)) if bool(valid.any()) else torch.zeros(3, dtype=torch.long)
+    k = int(torch.maximum(cp[valid].amax(0), cc[cmask].amax(0)).sub(lo).max()) + 2 if bool(valid.any()) else 2
+    if b * k**3 >= 2**62:
+        raise ValueError(f"voxel_size={voxel_size} is too small for these clouds ({k} cells per axis)")
+
+    def keys(c):  # one linear key per (scan, cell); centroids of out-of-range cells never match
+        c = (c - lo).clamp(0, k - 1)
+        return ((torch.arange(b).view(b, 1) * k + c[..., 0]) * k + c[..., 1]) * k + c[..., 2]
+
+    pk = keys(cp)[valid]
+    ukey, inv = torch.unique(pk, return_inverse=True)
+    counts = torch.zeros(ukey.numel(), NUM_CLASSES).index_add_(0, inv, F.one_hot(labels[valid], NUM_CLASSES).float())
+    major = (counts + torch.tensor([0.0, 0.1, 0.2])).argmax(dim=1)  # ties -> rarer class
+    ck = keys(cc)
+    pos = torch.searchsorted(ukey, ck.reshape(-1)).clamp_max(ukey.numel() - 1).view_as(ck)
+    hit = (ukey[pos] == ck) & cmask
+    return torch.where(hit, major[pos], -1)
+
+
+def prepare_split(scans, num_points: int, voxel_size: float, spurious_m: float = 0.3, limit=None, chunk: int = 256):
+    """Downsampled clouds and voxel labels of a split: ``(points (N,M,3), mask (N,M), labels (N,M))``."""
+    n = len(scans) if limit is None else min(len(scans), int(limit))
+    pts, msk, lab = [], [], []
+    for i in range(0, n, chunk):
+        s = scans[i : min(n, i + chunk)]
+        p, m = s["points"].clone(), s["mask"].clone()
+        plab = point_labels(p, m, s["truth_points"], s["truth_labels"], spurious_m)
+        c, cm = voxel_downsample(p, m, voxel_size, num_points, subsample="random", seed=0)
+        pts.append(c)
+        msk.append(cm)
+        lab.append(voxel_labels(p, plab, c, cm, voxel_size))
+    return torch.cat(pts), torch.cat(msk), torch.cat(lab)
+
+
+def confusion(pred: torch.Tensor, target: torch.Tensor, num_classes: int = NUM_CLASSES) -> torch.Tensor:
+    """(C, C) counts [target, pred] over the entries where target >= 0."""
+    ok = target >= 0
+    idx = target[ok] * num_classes + pred[ok]
+    return torch.bincount(idx, minlength=num_classes * num_classes).view(num_classes, num_classes)
+
+
+def iou_from_confusion(conf: torch.Tensor) -> list[float]:
+    tp = conf.diag().double()
+    denom = conf.sum(0).double() + conf.sum(1).double() - tp
+    return [float(t / d) if d > 0 else float("nan") for t, d in zip(tp, denom)]
+
+
+def predict(model: PointSegNet, points, mask, batch_size: int = 256) -> torch.Tensor:
+    """Argmax labels (N, M) of flat clouds, batched, no grad."""
+    model.eval()
+    out = []
+    with torch.no_grad():
+        for i in range(0, len(points), batch_size):
+            logits = model(points[i : i + batch_size], mask[i : i + batch_size])[0]
+            out.append(logits.argmax(-1))
+    return torch.cat(out) if out else torch.zeros(0, points.shape[1], dtype=torch.long)
+
+
+def evaluate(model, points, mask, labels) -> dict:
+    pred = predict(model, points, mask)
+    ious = iou_from_confusion(confusion(pred, torch.where(mask, labels, -1)))
+    res = {f"{c}_iou": v for c, v in zip(CLASSES, ious)}
+    res["miou"] = sum(ious) / len(ious)
+    return res
+
+
+def ground_removal_iou(points, mask, labels, distance_threshold: float = 0.1, chunk: int = 256) -> dict:
+    """Baseline: ``ransac_ground_mask`` keeps non-ground points = predicted "gate or drone" (object)."""
+    keep = torch.cat([ransac_ground_mask(points[i : i + chunk], mask[i : i + chunk], distance_threshold,
+                                         up=(0.0, 0.0, 1.0))[0] for i in range(0, len(points), chunk)])
+    target = torch.where(mask & (labels >= 0), (labels > 0).long(), -1)
+    ious = iou_from_confusion(confusion(keep.long(), target, 2))
+    return {"background_iou": ious[0], "object_iou": ious[1]}
+
+
+def _class_weights(labels: torch.Tensor, power: float) -> torch.Tensor:
+    counts = torch.bincount(labels[labels >= 0], minlength=NUM_CLASSES).double().clamp_min(1)
+    w = (counts / counts.sum()) ** (-power)
+    return (w / w.mean()).float()
+
+
+def _augment(points: torch.Tensor, yaw_deg: float, tilt_deg: float, gen: torch.Generator) -> torch.Tensor:
+    """Rotate each body-frame cloud by a random yaw and roll/pitch: the same world seen at another attitude."""
+    if yaw_deg <= 0 and tilt_deg <= 0:
+        return points
+    b = points.shape[0]
+    ang = (torch.rand(b, 3, generator=gen) * 2 - 1) * torch.tensor([math.radians(tilt_deg)] * 2 + [math.radians(yaw_deg)])
+    c, s = ang.cos(), ang.sin()
+    one, zero = torch.ones(b), torch.zeros(b)
+    rx = torch.stack([one, zero, zero, zero, c[:, 0], -s[:, 0], zero, s[:, 0], c[:, 0]], -1).view(b, 3, 3)
+    ry = torch.stack([c[:, 1], zero, s[:, 1], zero, one, zero, -s[:, 1], zero, c[:, 1]], -1).view(b, 3, 3)
+    rz = torch.stack([c[:, 2], -s[:, 2], zero, s[:, 2], c[:, 2], zero, zero, zero, one], -1).view(b, 3, 3)
+    return points @ (rz @ ry @ rx).transpose(1, 2)
+
+
+def train_segmentation(data_dir: Path, out_dir: Path, params: dict | None = None, seed: int = 0) -> dict:
+    """Train ``PointSegNet`` on ``data_dir`` (``load_scans`` format), write the weights, return metrics.
+
+    In: ``data_dir`` with ``train/`` and ``val/``; ``out_dir`` for ``segment.pt`` and
+    ``pointnet_encoder.pt`` (written atomically) and ``segment_metrics.json``; ``params`` overriding
+    :data:`DEFAULTS` (epochs, lr, batch_size, num_points, voxel_size, widths, ...); ``seed``.
+    Out: metrics dict: held-out ``background_iou``, ``gate_iou``, ``drone_iou``, ``miou``, the
+    ``ground_removal`` baseline, per-epoch ``train_loss``, counts, params and timings.
+    """
+    unknown = set(params or {}) - set(DEFAULTS)
+    if unknown:
+        raise ValueError(f"unknown segmentation params {sorted(unknown)}; known: {sorted(DEFAULTS)}")
+    p = {**DEFAULTS, **(params or {})}
+    data_dir, out_dir = Path(data_dir), Path(out_dir)
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(int(p["threads"]))
+    try:
+        return _train(data_dir, out_dir, p, int(seed))
+    finally:
+        torch.set_num_threads(old_threads)
+
+
+def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
+    t0 = time.perf_counter()
+    torch.manual_seed(seed)
+    gen = torch.Generator().manual_seed(seed)
+    m, vs = int(p["num_points"]), float(p["voxel_size"])
+    xt, mt, yt = prepare_split(_load(data_dir, "train"), m, vs, p["spurious_m"], p["max_train"])
+    xv, mv, yv = prepare_split(_load(data_dir, "val"), m, vs, p["spurious_m"], p["max_val"])
+    t_prep = time.perf_counter() - t0
+    yt = torch.where(mt, yt, -1)
+    weights = _class_weights(yt, float(p["class_weight_power"]))
+    model = PointSegNet(PointNetEncoder(widths=tuple(p["widths"])), tuple(p["head_widths"]), NUM_CLASSES,
+                        moments=tuple(p["moments"]))
+    opt = torch.optim.Adam(model.parameters(), lr=float(p["lr"]))
+    bs, epochs, n = int(p["batch_size"]), int(p["epochs"]), len(xt)
+    steps = max(1, epochs * math.ceil(n / bs))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=float(p["lr"]), total_steps=steps, pct_start=0.1)
+    losses = []
+    bar = tqdm(total=steps, desc="segment", unit="batch", dynamic_ncols=True)
+    for epoch in range(epochs):
+        model.train()
+        perm = torch.randperm(n, generator=gen)
+        total, count = 0.0, 0
+        for i in range(0, n, bs):
+            idx = perm[i : i + bs]
+            x = _augment(xt[idx], float(p["augment_yaw_deg"]), float(p["augment_tilt_deg"]), gen)
+            logits = model(x, mt[idx])[0]
+            loss = F.cross_entropy(logits.reshape(-1, NUM_CLASSES), yt[idx].reshape(-1), weight=weights, ignore_index=-1)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            lv = loss.item()
+            total, count = total + lv * len(idx), count + len(idx)
+            bar.update(1)
+            bar.set_postfix(epoch=epoch, loss=f"{lv:.4f}")
+        losses.append(total / max(1, count))
+    bar.close()
+    t_train = time.perf_counter() - t0 - t_prep
+
+    metrics = evaluate(model, xv, mv, yv)
+    metrics["ground_removal"] = ground_removal_iou(xv, mv, yv)
+    metrics.update(
+        train_loss=losses,
+        class_weights=weights.tolist(),
+        n_train=n,
+        n_val=len(xv),
+        val_points_per_class={c: int((yv[mv] == k).sum()) for k, c in enumerate(CLASSES)},
+        params={k: (list(v) if isinstance(v, tuple) else v) for k, v in p.items()},
+        seed=seed,
+        prepare_s=round(t_prep, 2),
+        train_s=round(t_train, 2),
+    )
+    model.eval()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    meta = {"voxel_size": vs, "num_points": m, "subsample": "random", "origin": [0.0, 0.0, 0.0], "seed": seed,
+            "classes": list(CLASSES), "gate_iou": metrics["gate_iou"], "drone_iou": metrics["drone_iou"]}
+    metrics["files"] = [str(save_weights(model, "segment", out_dir / SEGMENT_FILE, meta)),
+                        str(save_weights(model.encoder, "pointnet_encoder", out_dir / ENCODER_FILE, meta))]
+    tmp = out_dir / f".segment_metrics.json.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(metrics, indent=2))
+    os.replace(tmp, out_dir / "segment_metrics.json")
+    return metrics
