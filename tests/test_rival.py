@@ -41,10 +41,12 @@ def test_replay_matches_live_simulation():
     assert replay.rival_replay and not live.rival_replay
     live.reset(seed=0)
     replay.reset(seed=0)
-    for _ in range(120):
-        a = live.step(np.zeros(4, np.float32))[4]["rival_position"]
-        b = replay.step(np.zeros(4, np.float32))[4]["rival_position"]
-        np.testing.assert_allclose(a, b, atol=1e-6)
+    for _ in range(200):
+        a = live.step(np.zeros(4, np.float32))[4]
+        b = replay.step(np.zeros(4, np.float32))[4]
+        np.testing.assert_allclose(a["rival_position"], b["rival_position"], atol=1e-6)
+        assert a["rival_gates_passed"] == b["rival_gates_passed"]  # replayed counters match the live ones
+    assert b["rival_gates_passed"] >= 3
 
 
 def test_agent_hovering_on_the_rival_line_is_hit_by_the_rival():

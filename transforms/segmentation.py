@@ -101,6 +101,8 @@ class PointSegmentation(CloudTransform):
     over the kept points (zeros when none). Specs: ``Categorical(3)``, bool ``Binary`` and
     ``Unbounded`` with the parent's batch dims. Runs on step, reset and ``forward``, under no_grad.
 
+    The shipped net is a PointNet (per-point features ++ global max-pooled feature -> per-point MLP)
+    with local-shape features (see ``PointSegNet``); about 6 ms per 512-point scan on one CPU thread.
     Build it from a ``model`` (``PointSegNet``), a ``weights`` file, or ``PointSegmentation.pretrained()``
     (``transforms/weights/segment.pt``). Missing weights, bad shapes and non-finite valid points raise
     ``ValueError``.

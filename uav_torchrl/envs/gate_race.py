@@ -50,7 +50,7 @@ from gymnasium import spaces
 
 from ..params import build
 from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams
-from ..sim.race import RaceProgress
+from ..sim.race import RaceProgress, ReplayedProgress
 from ..sim.rival import RivalParams, SplinePilot, baseline_path, rival_start
 from ..sim.rival_flight import record_rival_flight
 from ..sim.track import Track, jitter_track
@@ -101,7 +101,7 @@ class GateRaceEnv(gym.Env):
         self._paths: dict[tuple, Any] = {}
         self.track: Track = self.base_track
         self.progress: RaceProgress | None = None
-        self.rival_progress: RaceProgress | None = None
+        self.rival_progress: RaceProgress | ReplayedProgress | None = None
         self.pilot: SplinePilot | None = None
         self.rival_replay = self._rival_replays()
         self.rival_flight = None
@@ -166,11 +166,12 @@ class GateRaceEnv(gym.Env):
         rp, p = self.rival_params, self.params
         start, yaw = rival_start(track, rp.start_offset)
         self.world.reset_drone(1, start, yaw, spinning=start[2] > 0.3)
-        self.rival_progress = RaceProgress(track, rp.laps, self.physics_dt)
         self._rival_step = 0
         if self.rival_replay:
             self.rival_flight = record_rival_flight(p.world, p.drone, p.controller, track, rp)
+            self.rival_progress = ReplayedProgress(self.rival_flight.pass_times, self.rival_flight.lap_times, len(track.gates))
             return
+        self.rival_progress = RaceProgress(track, rp.laps, self.physics_dt)
         key = (track, tuple(start), rp.laps)
         if key not in self._paths:
             self._paths = {key: baseline_path(track, start, yaw, rp.laps, rp)}  # keep the latest only
@@ -223,7 +224,10 @@ class GateRaceEnv(gym.Env):
         gate_before = self.progress.next_gate
         passed = self.progress.update(result.agent_positions, t0)
         if rival_active:
-            self.rival_progress.update(result.rival_positions, t0)
+            if self.rival_replay:
+                self.rival_progress.advance(self.t)
+            else:
+                self.rival_progress.update(result.rival_positions, t0)
             if self._rival_done():
                 world.park_drone(1)
 

@@ -10,11 +10,13 @@ should drop. Label of a voxel centroid: the MAJORITY label of the noisy points i
 the rarer class (drone > gate > background). A centroid whose voxel cannot be matched (float rounding
 at a cell boundary; none seen in practice) is ignored (-1) in loss and metrics.
 
-The net is ``transforms.pointnet.PointSegNet`` (plain PointNet by default; ``moments`` adds local-shape
-features at about twice the CPU cost). Loss: cross-entropy weighted by ``freq ** -class_weight_power``;
-Adam with a one-cycle schedule; light yaw augmentation. Metrics are IoUs over the valid downsampled
-points of ALL held-out scans pooled (not a per-scan mean). The shipped ``transforms/weights`` came
-from ``train_segmentation(data, out, {}, seed=0)`` (these DEFAULTS) on 4,000 train / 1,000 val scans.
+The net is ``transforms.pointnet.PointSegNet``: a plain PointNet encoder plus, by default, local-shape
+features (``moments``; without them far gates and drones were much worse, at half the CPU cost).
+Loss: cross-entropy weighted by ``freq ** -class_weight_power``; Adam with a one-cycle schedule; yaw
+and roll/pitch augmentation. Metrics are IoUs over the valid downsampled points of ALL held-out scans
+pooled (not a per-scan mean). The shipped ``transforms/weights`` came from
+``train_segmentation(data, out, {}, seed=0)`` (these DEFAULTS) on a ``record_dataset`` dataset of
+4,000 train / 1,000 val scans (seed 7, random tracks, rival on, start jitter 1 m / 10 deg, 768 rays).
 """
 
 from __future__ import annotations
@@ -43,10 +45,10 @@ DEFAULTS = {
     "voxel_size": 0.15,
     "widths": (64, 128, 256),
     "head_widths": (128, 64),
-    "moments": (),  # local-shape feature scales of PointSegNet, e.g. (1.0, 3.0); () = plain PointNet
+    "moments": (1.0, 3.0),  # local-shape feature scales of PointSegNet; () = plain PointNet (half the cost)
     "class_weight_power": 0.25,  # weight_c = freq_c ** -power (normalised): gates and drones are rare
     "augment_yaw_deg": 10.0,  # random rotation about the body z axis during training
-    "augment_tilt_deg": 0.0,  # random roll and pitch (each uniform in +-this) during training
+    "augment_tilt_deg": 15.0,  # random roll and pitch (each uniform in +-this) during training
     "spurious_m": 0.3,
     "max_train": None,  # cap on scans per split (None = all)
     "max_val": None,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 from .track import Track, gate_crossing
@@ -25,6 +27,7 @@ class RaceProgress:
     def reset(self, next_gate: int = 0) -> None:
         self.next_gate = next_gate
         self.gates_passed = 0
+        self.pass_times: list[float] = []  # sim time of each gate passage
         self.lap_times: list[float] = []
         self._lap_start = 0.0
         self.finished = False
@@ -45,10 +48,25 @@ class RaceProgress:
             start += k + 1
             passed += 1
             self.gates_passed += 1
+            t = t0 + start * self.physics_dt
+            self.pass_times.append(t)
             self.next_gate = (self.next_gate + 1) % n_gates
             if self.gates_passed % n_gates == 0:
-                t = t0 + start * self.physics_dt
                 self.lap_times.append(t - self._lap_start)
                 self._lap_start = t
                 self.finished = self.laps_done >= self.laps
         return passed
+
+
+class ReplayedProgress:
+    """``RaceProgress``'s counters for a recorded flight, read off its passage times instead of recomputed."""
+
+    def __init__(self, pass_times: tuple[float, ...], lap_times: tuple[float, ...], n_gates: int):
+        self._pass_times, self._laps, self._n = pass_times, lap_times, n_gates
+        self.gates_passed = 0
+        self.lap_times: list[float] = []
+
+    def advance(self, t: float) -> None:
+        """Counters as they stand at sim time ``t``."""
+        self.gates_passed = bisect.bisect_right(self._pass_times, t)
+        self.lap_times = list(self._laps[: self.gates_passed // self._n])

@@ -34,6 +34,7 @@ class RivalFlight:
     velocities: np.ndarray  # (N, 3)
     omegas: np.ndarray  # (N, 3)
     lap_times: tuple[float, ...]
+    pass_times: tuple[float, ...]  # sim time of each gate passage
     crashed: bool
 
     @property
@@ -85,6 +86,7 @@ def record_rival_flight(
             velocities=np.array([s.vel for s in states]),
             omegas=np.array([s.omega for s in states]),
             lap_times=tuple(progress.lap_times),
+            pass_times=tuple(progress.pass_times),
             crashed=crashed,
         )
     finally:

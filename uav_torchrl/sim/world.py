@@ -222,45 +222,51 @@ class RaceWorld:
         """
         k_sub = self.params.substeps
         n = len(self.drones)
-        paths = [[s.pos] for s in self.states]  # positions after each substep, per drone
         if rng is not None:
             self._advance_gusts(rng, 1.0 / self.params.control_hz)
         replayed = replay[0] if replay is not None and self.active[replay[0]] else -1
         simulated = [i for i in range(n) if self.active[i] and i != replayed]
-        drones, controllers, states = self.drones, self.controllers, self.states
+        states = self.states
+        paths = {i: [states[i].pos] for i in simulated}  # positions after each substep
+        # bound methods looked up once: this loop runs at 240 Hz
+        loops = [(i, self.controllers[i].compute, self.drones[i].apply_motor_commands, self.drones[i].read_state,
+                  commands[i][0], commands[i][1]) for i in simulated]
         contact = None
         run = 0
         c = self.client
+        step_simulation = pb.stepSimulation
         check_contacts, rival_near = self._may_touch()
+        takeoff_z = self._spawn_z + self.params.takeoff_height
         for k in range(k_sub):
-            for i in simulated:
-                v_des, yaw_rate = commands[i]
-                drones[i].apply_motor_commands(controllers[i].compute(states[i], v_des, yaw_rate), states[i])
+            for i, compute, apply, _, v_des, yaw_rate in loops:
+                apply(compute(states[i], v_des, yaw_rate), states[i])
             if replayed >= 0 and rival_near:
                 self._teleport(replayed, replay[1], replay[2] + k)
-            pb.stepSimulation(physicsClientId=c)
+            step_simulation(physicsClientId=c)
             run = k + 1
-            for i in simulated:
-                states[i] = drones[i].read_state()
+            for i, _, _, read, _, _ in loops:
+                states[i] = read()
                 paths[i].append(states[i].pos)
-            if replayed >= 0:
-                paths[replayed].append(replay[1].pose(replay[2] + k + 1)[0])
             if record is not None:
                 record.append(states[0])
-            if not self.airborne and states[0].pos[2] > self._spawn_z + self.params.takeoff_height:
+            if not self.airborne and states[0].pos[2] > takeoff_z:
                 self.airborne = True
-            contact = self._agent_contact() if check_contacts else None
-            if contact is not None:
-                break
+            if check_contacts:
+                contact = self._agent_contact()
+                if contact is not None:
+                    break
         if replayed >= 0:
+            flight, first = replay[1], replay[2]
             if not rival_near:  # out of reach: placed once, where the LiDAR will see it
-                self._teleport(replayed, replay[1], replay[2] + run)
-            states[replayed] = self._recorded_state(replay[1], replay[2] + run)
+                self._teleport(replayed, flight, first + run)
+            states[replayed] = self._recorded_state(flight, first + run)
+            idx = np.minimum(np.arange(first, first + run + 1), flight.steps - 1)
+            paths[replayed] = flight.positions[idx]
         for i in range(n):  # parked drones stand still
-            if len(paths[i]) < run + 1:
-                paths[i].extend([paths[i][0]] * (run + 1 - len(paths[i])))
-        agent = np.array(paths[0])
-        rival = np.array(paths[1]) if n > 1 else None
+            if i not in paths:
+                paths[i] = [states[i].pos] * (run + 1)
+        agent = np.asarray(paths[0])
+        rival = np.asarray(paths[1]) if n > 1 else None
         return StepResult(agent, rival, contact, run)
 
     def _teleport(self, i: int, flight, index: int) -> None:
