@@ -6,6 +6,7 @@ defaults:
   - lidar: vlp16_front
   - rival: spline
   - reward: progress
+  - transforms: full
   - _self_
 
 seed: 0

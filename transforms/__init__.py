@@ -12,6 +12,7 @@ reset handling for free), import it here and list its names in ``__all__``.
 """
 
 from .denoise import ScoreDenoise, ScoreDenoiseNet, score_denoise
+from .features import PointNetFeatures
 from .ground import GroundRemoval, ransac_ground_mask
 from .noise import LidarNoise, lidar_noise
 from .pointnet import PointNetEncoder, load_pointnet_encoder
@@ -25,6 +26,7 @@ __all__ = [
     "GroundRemoval",
     "PointSegmentation",
     "ScoreDenoise",
+    "PointNetFeatures",
     # networks
     "ScoreDenoiseNet",
     "PointNetEncoder",

@@ -50,9 +50,8 @@ def main(cfg: DictConfig) -> None:
         from ..bench.train_speed import bench_training
 
         pipelines = {"state-only": []}
-        full = getattr(params, "pipeline", None) or []
-        if full:
-            pipelines["pipeline"] = full
+        if params.transforms:
+            pipelines["transforms chain"] = params.transforms
         rows += bench_training(env_cfg, pipelines, frames=1024, repeats=params.repeats)
     if "transforms" in params.parts:
         print("transforms part ...", flush=True)

@@ -45,6 +45,7 @@ class BenchConfig(TaskConfig):
     resets: int = 200
     repeats: int = 3  # the median of this many measurements is reported
     parts: list = field(default_factory=lambda: ["env"])
+    transforms: Any = None  # the point-cloud chain timed by the train part (conf/transforms/)
 
 
 @dataclass

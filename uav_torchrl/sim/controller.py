@@ -62,6 +62,14 @@ class CascadedController:
         self._max_thrust = params.thrust_to_weight * params.weight
         inv = np.linalg.inv(params.allocation_matrix())
         self._mixer = tuple(tuple(float(v) for v in row) for row in inv)
+        jx, jy, jz = (float(j) for j in params.inertia)
+        # plain floats for the 240 Hz loop: attribute lookups on the dataclasses cost more than the maths
+        self._k = (
+            params.mass, gains.velocity_p, gains.vertical_p, gains.velocity_i * physics_dt, gains.integral_limit,
+            params.drag_xy, params.drag_z, 0.1 * params.weight, self._max_thrust, self._max_thrust**2,
+            0.5 * gains.attitude_p, 0.5 * gains.yaw_p, gains.max_body_rate,
+            jx * gains.rate_p, jy * gains.rate_p, jz * gains.yaw_rate_p, jz - jy, jx - jz, jy - jx,
+        )
         self.reset(0.0)
 
     def reset(self, yaw: float) -> None:
@@ -69,24 +77,23 @@ class CascadedController:
         self.integral = [0.0, 0.0, 0.0]
 
     def compute(self, s: DroneState, v_des, yaw_rate_des: float) -> list[float]:
-        g, p = self.gains, self.params
-        m, dt = p.mass, self.dt
+        m, kv, kvz, ki, lim, dxy, dz, fz_min, f_max, f_max2, katt, kyaw, mr, kx, ky, kz, cx_, cy_, cz_ = self._k
+        dt = self.dt
         v = s.vel
         # 1. velocity loop -> desired force (world), with drag feed-forward
         ex, ey, ez = v_des[0] - v[0], v_des[1] - v[1], v_des[2] - v[2]
         it = self.integral
-        fx = m * (g.velocity_p * ex + it[0]) + p.drag_xy * v[0]
-        fy = m * (g.velocity_p * ey + it[1]) + p.drag_xy * v[1]
-        fz_raw = m * (g.vertical_p * ez + it[2] + GRAVITY) + p.drag_z * v[2]
-        fz = min(max(fz_raw, 0.1 * p.weight), self._max_thrust)
+        fx = m * (kv * ex + it[0]) + dxy * v[0]
+        fy = m * (kv * ey + it[1]) + dxy * v[1]
+        fz_raw = m * (kvz * ez + it[2] + GRAVITY) + dz * v[2]
+        fz = fz_min if fz_raw < fz_min else (f_max if fz_raw > f_max else fz_raw)
         horiz = math.hypot(fx, fy)
-        max_horiz = min(fz * self._tan_tilt, math.sqrt(max(self._max_thrust**2 - fz * fz, 0.0)))
+        max_horiz = min(fz * self._tan_tilt, math.sqrt(max(f_max2 - fz * fz, 0.0)))
         saturated = horiz > max_horiz
         if saturated:
             k = max_horiz / horiz
             fx, fy = fx * k, fy * k
         # conditional integration (anti-windup): no integrating while the thrust vector is at its limits
-        lim, ki = g.integral_limit, g.velocity_i * dt
         if not saturated:
             it[0] = min(max(it[0] + ki * ex, -lim), lim)
             it[1] = min(max(it[1] + ki * ey, -lim), lim)
@@ -96,19 +103,20 @@ class CascadedController:
         zx, zy, zz = fx / norm, fy / norm, fz / norm
 
         # 2. desired attitude from thrust direction and yaw setpoint
-        yaw = s.yaw
-        self.yaw_setpoint = _wrap(self.yaw_setpoint + yaw_rate_des * dt)
-        lag = _wrap(self.yaw_setpoint - yaw)
+        r = s.rot  # row-major: r[3*i + j] = R[i][j]; body axes are the columns
+        yaw = math.atan2(r[3], r[0])
+        setpoint = _wrap(self.yaw_setpoint + yaw_rate_des * dt)
+        lag = _wrap(setpoint - yaw)
         if abs(lag) > 0.5:  # keep the setpoint within reach (anti-windup)
-            self.yaw_setpoint = _wrap(yaw + math.copysign(0.5, lag))
-        cx, cy = math.cos(self.yaw_setpoint), math.sin(self.yaw_setpoint)
+            setpoint = _wrap(yaw + math.copysign(0.5, lag))
+        self.yaw_setpoint = setpoint
+        cx, cy = math.cos(setpoint), math.sin(setpoint)
         # y_d = z_d x c / |.|, x_d = y_d x z_d, with c = (cx, cy, 0)
         yx, yy, yz = -zz * cy, zz * cx, zx * cy - zy * cx
         n = math.sqrt(yx * yx + yy * yy + yz * yz)
         yx, yy, yz = yx / n, yy / n, yz / n
         xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
 
-        r = s.rot  # row-major: r[3*i + j] = R[i][j]; body axes are the columns
         # e_R = 0.5 * vee(M - M^T) with M = R_d^T R, M[i][j] = x_d[i]-th column of R_d . column j of R
         m21 = zx * r[1] + zy * r[4] + zz * r[7]
         m12 = yx * r[2] + yy * r[5] + yz * r[8]
@@ -116,21 +124,22 @@ class CascadedController:
         m20 = zx * r[0] + zy * r[3] + zz * r[6]
         m10 = yx * r[0] + yy * r[3] + yz * r[6]
         m01 = xx * r[1] + xy * r[4] + xz * r[7]
-        mr = g.max_body_rate
-        wdx = min(max(-0.5 * g.attitude_p * (m21 - m12), -mr), mr)
-        wdy = min(max(-0.5 * g.attitude_p * (m02 - m20), -mr), mr)
-        wdz = -0.5 * g.yaw_p * (m10 - m01) + yaw_rate_des
+        wdx = min(max(-katt * (m21 - m12), -mr), mr)
+        wdy = min(max(-katt * (m02 - m20), -mr), mr)
+        wdz = -kyaw * (m10 - m01) + yaw_rate_des
 
-        # 3. rate loop -> torques
-        wx, wy, wz = s.body_rates()
-        jx, jy, jz = p.inertia
-        tx = jx * g.rate_p * (wdx - wx) + (jz - jy) * wy * wz
-        ty = jy * g.rate_p * (wdy - wy) + (jx - jz) * wz * wx
-        tz = jz * g.yaw_rate_p * (wdz - wz) + (jy - jx) * wx * wy
+        # 3. rate loop -> torques (body rates = R^T omega_world), with the gyroscopic term
+        w = s.omega
+        wx = r[0] * w[0] + r[3] * w[1] + r[6] * w[2]
+        wy = r[1] * w[0] + r[4] * w[1] + r[7] * w[2]
+        wz = r[2] * w[0] + r[5] * w[1] + r[8] * w[2]
+        tx = kx * (wdx - wx) + cx_ * wy * wz
+        ty = ky * (wdy - wy) + cy_ * wz * wx
+        tz = kz * (wdz - wz) + cz_ * wx * wy
 
         # collective thrust: project the desired force on the current body z axis
         thrust = fx * r[2] + fy * r[5] + fz * r[8]
-        thrust = min(max(thrust, 0.0), self._max_thrust)
+        thrust = 0.0 if thrust < 0.0 else (f_max if thrust > f_max else thrust)
 
         # 4. mixer -> rpm (rpm^2 clipped at 0: propellers do not reverse)
         out = []
