@@ -25,6 +25,7 @@ train:
   checkpoint_every_frames: 100000
   plot_every_batches: 5
   select: best_eval          # best.pt = the checkpoint with the best periodic deterministic evaluation
+  record_every_episodes: 0   # K > 0: every K-th training episode of each env -> <run>/episodes/ep_<n>.mcap
 
 hydra:
   run:

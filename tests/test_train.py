@@ -152,3 +152,15 @@ def test_ray_collector_against_a_local_ray_instance(tmp_path):
     proc = uav_train(*overrides, "collector.workers=2", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert json.loads((out / "summary.json").read_text())["frames"] == 512
+
+
+def test_training_records_every_kth_episode_to_mcap(tmp_path):
+    from uav_torchrl.logging import read_episode
+
+    out = tmp_path / "run"
+    proc = uav_train(*tiny(out, 512, "env.time_limit_s=2", "train.record_every_episodes=2"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    files = sorted((out / "episodes").glob("ep_*.mcap"))
+    assert files and not list((out / "episodes").glob("*.part"))
+    ep = read_episode(files[0])
+    assert ep["complete"] and ep["topics"]["/rl/step"] > 0

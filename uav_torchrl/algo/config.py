@@ -79,10 +79,13 @@ class RunParams:
     checkpoint_every_frames: int = 100_000
     plot_every_batches: int = 5
     select: str = "best_eval"  # best_eval: the checkpoint with the best periodic evaluation is "best.pt"
+    record_every_episodes: int = 0  # > 0: every K-th training episode of each env to <run>/episodes/*.mcap
 
     def __post_init__(self) -> None:
         for name in ("eval_every_frames", "eval_episodes", "checkpoint_every_frames", "plot_every_batches"):
             if getattr(self, name) < 1:
                 raise ValueError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if self.record_every_episodes < 0:
+            raise ValueError(f"train.record_every_episodes must be >= 0 (0 = off), got {self.record_every_episodes}")
         if self.select != "best_eval":
             raise ValueError(f"train.select must be 'best_eval', got {self.select!r}")

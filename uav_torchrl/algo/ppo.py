@@ -57,6 +57,11 @@ def train(cfg, out_dir: Path) -> dict:
     device = resolve_device(cfg.device)
     config = to_dict(cfg)
     make_env = EnvFactory(config, pipeline=config.get("transforms"))
+    if cfg.train.record_every_episodes:
+        train_env = EnvFactory(config, pipeline=config.get("transforms"),
+                               record=(str(out_dir / "episodes"), cfg.train.record_every_episodes))
+    else:
+        train_env = make_env
 
     # ---- models, loss, optimiser ----------------------------------------------------------------
     probe = make_env()
@@ -89,7 +94,7 @@ def train(cfg, out_dir: Path) -> dict:
     total = cfg.collector.total_frames
     if frames >= total:
         raise ValueError(f"resume checkpoint is already at {frames} frames >= collector.total_frames={total}")
-    collector = make_collector(cfg.collector, make_env, actor, total_frames=total - frames, device=str(device))
+    collector = make_collector(cfg.collector, train_env, actor, total_frames=total - frames, device=str(device))
 
     def seed_next_batch() -> None:
         # batch k is collected (and trained on) from seeds derived from (seed, k), so a resumed run

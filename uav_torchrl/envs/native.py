@@ -77,16 +77,17 @@ class GateRaceTorchEnv(EnvBase):
 
     def __init__(self, env: GateRaceEnv, truth: bool = False, device: str | torch.device = "cpu"):
         super().__init__(device=device, batch_size=torch.Size([]))
-        self.env = env
+        self.env = env  # a GateRaceEnv, or a Gymnasium wrapper around one (e.g. RecordEpisodes)
         self.truth = truth
         self._next_seed: int | None = None
-        n_rays, r_max = env.lidar_params.num_rays, env.lidar_params.range_max
+        race = env.unwrapped
+        n_rays, r_max = race.lidar_params.num_rays, race.lidar_params.range_max
         obs = {
             "lidar": Composite(
                 points=Bounded(-r_max, r_max, (n_rays, 3), dtype=torch.float32),
                 mask=Binary(n=n_rays, shape=(n_rays,), dtype=torch.bool),
             ),
-            "state": Unbounded((env.state_dim,), dtype=torch.float32),
+            "state": Unbounded((race.state_dim,), dtype=torch.float32),
             **info_specs(n_rays, truth),
         }
         self.observation_spec = Composite(obs)

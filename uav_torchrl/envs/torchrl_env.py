@@ -60,12 +60,17 @@ class RaceInfoReader(BaseInfoDictReader):
 
 
 def make_torchrl_env(
-    cfg: Mapping, *, truth: bool = False, device: str | torch.device = "cpu", backend: str = "native"
+    cfg: Mapping, *, truth: bool = False, device: str | torch.device = "cpu", backend: str = "native", wrap=None
 ) -> TransformedEnv:
-    """The gate race as a TorchRL ``TransformedEnv`` with DESIGN.md's keys (see ``envs/native.py``)."""
+    """The gate race as a TorchRL ``TransformedEnv`` with DESIGN.md's keys (see ``envs/native.py``).
+
+    ``wrap``: an optional callable applied to the Gymnasium env first (e.g. a recording wrapper).
+    """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     gym_env = make_gym_env(cfg)
+    if wrap is not None:
+        gym_env = wrap(gym_env)
     if backend == "native":
         return TransformedEnv(GateRaceTorchEnv(gym_env, truth=truth, device=device), Compose(StepCounter(), RewardSum()))
     base = GymWrapper(gym_env, device=device)
@@ -86,15 +91,23 @@ class EnvFactory:
     denoise -> segment -> PointNet-features chain of ``conf/transforms/``.
     """
 
-    def __init__(self, cfg: Mapping, truth: bool = False, backend: str = "native", pipeline: list | None = None):
+    def __init__(self, cfg: Mapping, truth: bool = False, backend: str = "native", pipeline: list | None = None,
+                 record: tuple[str, int] | None = None):
         self.cfg = env_sections(cfg)
         self.truth = truth
         self.backend = backend
         self.pipeline = plain(pipeline) if pipeline else []
+        self.record = record  # (folder, every K-th episode) for MCAP recordings, or None
+
+    def _wrap(self, env):
+        from ..logging.record_wrapper import RecordEpisodes
+
+        folder, every = self.record
+        return RecordEpisodes(env, folder, every, metadata={"config": self.cfg})
 
     def __call__(self) -> TransformedEnv:
         torch.set_num_threads(1)
-        env = make_torchrl_env(self.cfg, truth=self.truth, backend=self.backend)
+        env = make_torchrl_env(self.cfg, truth=self.truth, backend=self.backend, wrap=self._wrap if self.record else None)
         if self.pipeline:
             from .pipeline import build_pipeline
 
