@@ -62,13 +62,18 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path):
     ev_dir = tmp_path / "eval"
     ev = subprocess.run(
         [sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={straight_dir / 'checkpoints' / 'final.pt'}",
-         "episodes=2", f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "env.time_limit_s=5",
+         "episodes=2", f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "env.time_limit_s=5", "record=true",
          f"hydra.run.dir={ev_dir}"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert ev.returncode == 0, ev.stderr[-3000:]
     summary = json.loads((ev_dir / "eval.json").read_text())
     assert summary["episodes"] == 2 and summary["checkpoint"].endswith("final.pt")
     assert {"completion_rate", "gates_passed_mean", "collision_rate", "lap_time_median_s"} <= set(summary)
     assert (ev_dir / "topdown.png").is_file()
+    from uav_torchrl.logging import read_episode
+
+    steps = read_episode(ev_dir / "episodes" / "ep_0.mcap")["/rl/step"]
+    assert len(steps["value"]) == summary["per_episode"][0]["steps"]  # the critic's value of every step
+    assert all(v == v for v in steps["value"])
 
 
 def test_bad_overrides_fail_clearly(tmp_path):

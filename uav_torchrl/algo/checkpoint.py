@@ -44,16 +44,21 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     return state
 
 
-def load_actor(path: str | Path):
-    """The trained actor of a checkpoint, and the run config it was trained with."""
+def load_policy(path: str | Path):
+    """The trained actor and critic of a checkpoint (eval mode), and the run config it was trained with."""
     from ..models.policy import ModelParams, make_actor_critic
     from ..params import build
 
     state = load_checkpoint(path)
     config = state["config"]
-    weight = state["actor"]
-    scale = next(v for k, v in weight.items() if k.endswith("head.scale"))
-    actor, _ = make_actor_critic(int(scale.numel()), build(ModelParams, config["model"], "model"))
-    actor.load_state_dict(weight)
-    actor.eval()
+    scale = next(v for k, v in state["actor"].items() if k.endswith("head.scale"))
+    actor, critic = make_actor_critic(int(scale.numel()), build(ModelParams, config["model"], "model"))
+    actor.load_state_dict(state["actor"])
+    critic.load_state_dict(state["critic"])
+    return actor.eval(), critic.eval(), config
+
+
+def load_actor(path: str | Path):
+    """The trained actor of a checkpoint, and the run config it was trained with."""
+    actor, _, config = load_policy(path)
     return actor, config

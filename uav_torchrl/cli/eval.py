@@ -18,10 +18,11 @@ import time
 from pathlib import Path
 
 import hydra
+import torch
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from ..algo.checkpoint import load_actor
+from ..algo.checkpoint import load_policy
 from ..algo.evaluate import run_episode, run_torchrl_episode, summarize
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
@@ -45,7 +46,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         policy = BaselinePolicy(env)
         unwrapped = env
     else:
-        actor, train_config = load_actor(cfg.checkpoint)
+        actor, critic, train_config = load_policy(cfg.checkpoint)
         env = EnvFactory(to_dict(cfg), pipeline=train_config.get("transforms"))()
         unwrapped = env.base_env.env
     bar_width = unwrapped.params.world.gate_bar_width
@@ -68,6 +69,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
 
                 def on_rollout(td):
                     grab()
+                    with torch.no_grad():
+                        critic(td)  # the value estimate of every step goes into /rl/step
                     rec.set_track(unwrapped.track)
                     rivals = [q[1] for q in quats] if len(quats[0]) > 1 else None
                     record_rollout(rec, td, [q[0] for q in quats], rivals)

@@ -94,13 +94,14 @@ def record_rollout(rec: EpisodeRecorder, td, quats: list, rival_quats: list | No
     race = {k: v.numpy() for k, v in nxt["race"].items()}
     terms = {k: v.numpy() for k, v in nxt["reward_terms"].items()} if "reward_terms" in nxt.keys() else {}
     actions = td["action"].numpy()
+    values = td["state_value"].reshape(-1).numpy() if "state_value" in td.keys() else None
     clouds = rollout_clouds(nxt)
     for i in range(td.shape[0]):
         rec.log_step(
             float(race["sim_time_s"][i]), race["position"][i], quats[min(i, len(quats) - 1)], actions[i],
             {k: v[i] for k, v in terms.items()}, int(race["next_gate"][i]), int(race["gates_passed"][i]),
             rival_position=race["rival_position"][i], rival_orientation=rival_quats[i] if rival_quats else None,
-            clouds=clouds[i],
+            clouds=clouds[i], value=None if values is None else float(values[i]),
         )
 
 
