@@ -70,13 +70,10 @@ class Track:
     def centres(self) -> np.ndarray:
         return np.stack([g.centre for g in self.gates])
 
-    def lap_length(self, from_start: bool = False) -> float:
+    def lap_length(self) -> float:
         """Length of the closed polyline through the gate centres (m)."""
         c = self.centres
-        closed = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1).sum()
-        if from_start:
-            return float(closed - np.linalg.norm(c[0] - c[-1]) + np.linalg.norm(c[0] - np.array(self.start[:3])))
-        return float(closed)
+        return float(np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1).sum())
 
 
 def _number(value: Any, where: str) -> float:
