@@ -152,7 +152,7 @@ class EpisodeRecorder:
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Any] | None = None, track=None,
                  bar_width: float = 0.15, flush_every_s: float = 5.0, chunk_size: int = 1 << 20,
-                 compression: str | None = "zstd", compression_level: int = 1, compression_threads: int | None = 0):
+                 compression: str | None = "lz4", compression_level: int = 1, compression_threads: int | None = 0):
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f"{self.path} exists; recorded episodes are never overwritten")
