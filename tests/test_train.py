@@ -95,7 +95,6 @@ def test_two_job_multirun_completes(tmp_path):
         assert json.loads((sweep / job / "summary.json").read_text())["frames"] == 256
 
 
-@pytest.mark.slow
 def test_short_training_clearly_beats_a_random_policy(tmp_path):
     """~8k frames of state-only PPO on two gates straight ahead vs uniform random actions, same seeds."""
     import numpy as np
