@@ -76,7 +76,7 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
         sim_time_s=float(info["sim_time_s"]),
         episode_return=float(total),
         gates_passed=int(info["gates_passed"]),
-        completed=bool(unwrapped.progress.finished and not info["crashed"]),
+        completed=bool(info["completed"]),
         crashed=bool(info["crashed"]),
         crash_cause=str(info["crash_cause"]),
         lost=bool(info["lost"]),
@@ -111,14 +111,13 @@ def run_torchrl_episode(env, actor, seed: int, on_step: Callable[[], None] | Non
     crashed = bool(last["race", "crashed"])
     unwrapped = env.base_env.env.unwrapped  # the GateRaceEnv under the native TorchRL env
     cause = unwrapped.crash_cause if crashed else ""
-    completed = bool(last["terminated"]) and not crashed and not bool(last["race", "lost"])
     return EpisodeResult(
         seed=seed,
         steps=int(td.shape[0]),
         sim_time_s=float(last["race", "sim_time_s"]),
         episode_return=float(last["episode_reward"]),
         gates_passed=int(last["race", "gates_passed"]),
-        completed=completed,
+        completed=bool(last["race", "completed"]),
         crashed=crashed,
         crash_cause=cause,
         lost=bool(last["race", "lost"]),

@@ -27,6 +27,12 @@ from .collectors import make_collector
 from .rollout_stats import episode_stats, evaluate_policy
 
 
+def eval_score(ev: dict) -> float:
+    """The ``best.pt`` rule: lap completion first, then gates passed, then a faster median lap."""
+    lap = 0.0 if math.isnan(ev["lap_time_s"]) else ev["lap_time_s"]
+    return ev["completion_rate"] * 100 + ev["gates"] - 0.01 * lap
+
+
 def resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -161,7 +167,7 @@ def train(cfg, out_dir: Path) -> dict:
                 ev = evaluate_policy(eval_env, actor, cfg.train.eval_episodes, seed=cfg.seed + 10_000)
                 row.update({f"eval/{k}": v for k, v in ev.items()})
                 next_eval += cfg.train.eval_every_frames
-                score = ev["completion_rate"] * 100 + ev["gates"] - 0.01 * (ev["lap_time_s"] if ev["lap_time_s"] == ev["lap_time_s"] else 0)
+                score = eval_score(ev)
                 if score > best:
                     best = score
                     checkpoint("best.pt", ev)

@@ -10,15 +10,15 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 
 def _finished(td: TensorDictBase) -> dict[str, torch.Tensor]:
-    """Per finished episode: return, gates passed, completed (terminated without crash or loss), crashed."""
+    """Per finished episode: return, gates passed, completed (the env's verdict), crashed."""
     nxt = td["next"]
     done = nxt["done"].squeeze(-1)
     race = nxt["race"]
-    crashed, lost = race["crashed"][done], race["lost"][done]
+    crashed = race["crashed"][done]
     return {
         "return": nxt["episode_reward"].squeeze(-1)[done],
         "gates": race["gates_passed"][done].float(),
-        "completed": (nxt["terminated"].squeeze(-1)[done] & ~crashed & ~lost).float(),
+        "completed": race["completed"][done].float(),
         "crashed": crashed.float(),
         "lap_time_s": race["lap_time_s"][done],
     }

@@ -4,11 +4,12 @@ from .baseline import BaselinePolicy
 from .gate_race import GateRaceEnv
 
 
-def make_torchrl_env(cfg, *, truth: bool = False, device="cpu", backend: str = "native"):
-    """TorchRL ``TransformedEnv`` of the gate race (imports torchrl on first use; see ``torchrl_env``)."""
+def make_torchrl_env(cfg, **kwargs):
+    """TorchRL ``TransformedEnv`` of the gate race: ``torchrl_env.make_torchrl_env``, imported on first
+    use so that ``import uav_torchrl`` does not load torchrl."""
     from .torchrl_env import make_torchrl_env as _make
 
-    return _make(cfg, truth=truth, device=device, backend=backend)
+    return _make(cfg, **kwargs)
 
 
 __all__ = ["GateRaceEnv", "BaselinePolicy", "make_torchrl_env"]

@@ -20,6 +20,7 @@ Termination
 Info (every step)
     ``truth_points`` (R, 3), ``truth_labels`` (R,) (0 background, 1 gate, 2 drone, -1 no hit),
     ``gates_passed``, ``next_gate``, ``crashed``, ``crash_cause`` ("", "gate", "ground", "drone"), ``lost``,
+    ``completed`` (all ``env.laps`` laps flown without crash or loss),
     ``sim_time_s``, ``position`` (world), the reward terms; ``lap_time_s`` only at the step a lap completes;
     with a rival ``rival_position``, ``rival_gates_passed`` and, once it has a lap, ``rival_lap_time_s``.
 
@@ -262,6 +263,7 @@ class GateRaceEnv(gym.Env):
         self.crash_cause = CRASH_CAUSES.get(result.contact, "") if crashed else ""
         info["crash_cause"] = self.crash_cause
         info["lost"] = lost
+        info["completed"] = self.progress.finished and not crashed and not lost
         if self.progress.laps_done > laps_before:
             info["lap_time_s"] = self.progress.lap_times[-1]
         obs, info = self._observe(rng, info)
@@ -293,6 +295,7 @@ class GateRaceEnv(gym.Env):
             "crashed": False,
             "crash_cause": "",
             "lost": False,
+            "completed": False,
             "sim_time_s": self.t,
             "position": np.asarray(world.states[0].pos, dtype=np.float64),
             "reward_terms": dict.fromkeys(TERMS, 0.0),

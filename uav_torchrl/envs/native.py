@@ -25,7 +25,7 @@ from .reward import TERMS
 RACE_SCALARS = {  # dtype -> info keys read as scalars
     torch.int64: ("gates_passed", "next_gate", "rival_gates_passed"),
     torch.float32: ("lap_time_s", "sim_time_s", "rival_lap_time_s"),
-    torch.bool: ("crashed", "lost"),
+    torch.bool: ("crashed", "lost", "completed"),
 }
 RACE_VECTORS = ("position", "rival_position")  # float32 (3,), world frame
 RACE_KEYS = {k: (dt, ()) for dt, keys in RACE_SCALARS.items() for k in keys} | {k: (torch.float32, (3,)) for k in RACE_VECTORS}
