@@ -118,9 +118,9 @@ def check_cloud(
             raise ValueError(f"{mask_name} must be a bool (or integer 0/1) tensor, got {mask.dtype}")
         if mask.dtype != torch.bool:
             mask = mask != 0
-    finite = torch.isfinite(points)
-    if bool(finite.all()):
+    if points.numel() == 0 or bool(torch.isfinite(points.sum())):  # one cheap pass decides the common case
         return mask
+    finite = torch.isfinite(points)
     bad = ~finite.all(dim=-1) & mask
     if bool(bad.any()):
         first = tuple(int(i) for i in bad.nonzero()[0])

@@ -77,16 +77,29 @@ def voxel_downsample(
     if not all_valid and not bool(valid.any()):
         return _shaped()
 
-    if origin is None:  # Open3D: min bound - half a voxel, per cloud
-        lo = pts.amin(dim=1) if all_valid else torch.where(valid.unsqueeze(-1), pts, math.inf).amin(dim=1)
-        lo = torch.where(torch.isfinite(lo), lo, 0.0) - voxel_size * 0.5
-        rel = pts - lo.unsqueeze(1)
+    # Grid coords are floor((p - anchor) / voxel_size), monotone in p, so their bounds come from the
+    # points' bounds: one aminmax pass instead of one over the coords.
+    flat = pts.reshape(b * n, 3)
+    if all_valid:
+        lo_pt, hi_pt = torch.aminmax(pts, dim=1)
     else:
-        rel = pts - torch.tensor(origin, dtype=dt, device=dev)
+        lo_pt = torch.where(valid.unsqueeze(-1), pts, math.inf).amin(dim=1)
+        hi_pt = torch.where(valid.unsqueeze(-1), pts, -math.inf).amax(dim=1)
+    if origin is None:  # Open3D: min bound - half a voxel, per cloud
+        anchor = torch.where(torch.isfinite(lo_pt), lo_pt, 0.0) - voxel_size * 0.5
+        rel = pts - anchor.unsqueeze(1)
+    else:
+        anchor = torch.tensor(origin, dtype=dt, device=dev).expand(b, 3)
+        rel = pts - anchor[0]
     if not all_valid:  # masked-out entries may hold anything: park them in cell 0 (dropped below)
         rel = torch.where(valid.unsqueeze(-1), rel, 0.0)
-    fcoords = torch.floor(rel / voxel_size).reshape(b * n, 3)
-    fmin, fmax = torch.aminmax(fcoords, dim=0)
+        has = valid.any(dim=1, keepdim=True)
+        lo_pt, hi_pt = torch.where(has, lo_pt, anchor), torch.where(has, hi_pt, anchor)
+    fcoords = torch.floor(rel.reshape(b * n, 3) / voxel_size)
+    fmin = torch.floor((lo_pt - anchor) / voxel_size).amin(dim=0)
+    fmax = torch.floor((hi_pt - anchor) / voxel_size).amax(dim=0)
+    if not all_valid:
+        fmin, fmax = torch.minimum(fmin, torch.zeros_like(fmin)), torch.maximum(fmax, torch.zeros_like(fmax))
     span = max(-float(fmin.min()), float(fmax.max()))
     if span >= 2.0**31:
         raise ValueError(
@@ -104,15 +117,25 @@ def voxel_downsample(
             f"voxel_size={voxel_size} gives {b} x {cells} voxel keys, more than int64 holds; "
             f"use a larger voxel_size or smaller batches"
         )
-    strides = torch.tensor([dims[1] * dims[2], dims[2], 1], dtype=torch.long, device=dev)
-    key = ((fcoords.long() - cmin) * strides).sum(dim=1)
-    if b > 1:
-        key = (key.view(b, n) + torch.arange(0, b * cells, cells, device=dev).unsqueeze(1)).view(-1)
+    strides = [dims[1] * dims[2], dims[2], 1]
+    if (b + 1) * cells < 2**52:  # exact in float64: one matrix-vector product
+        sv = torch.tensor(strides, dtype=torch.float64, device=dev)
+        offset = -float(fmin.double() @ sv)
+        key = torch.addmv(torch.full((b * n,), offset, dtype=torch.float64, device=dev), fcoords.double(), sv)
+        if b > 1:
+            key = key.view(b, n) + torch.arange(0, b * cells, cells, dtype=torch.float64, device=dev).unsqueeze(1)
+        # int32 keys sort about twice as fast as int64 ones
+        key = key.reshape(-1).to(torch.int32 if (b + 1) * cells < 2**31 else torch.long)
+    else:
+        key = ((fcoords.long() - cmin) * torch.tensor(strides, device=dev)).sum(dim=1)
+        if b > 1:
+            key = (key.view(b, n) + torch.arange(0, b * cells, cells, device=dev).unsqueeze(1)).view(-1)
     if not all_valid:
         key = torch.where(valid.reshape(-1), key, b * cells)
-    ukey, inv = torch.unique(key, sorted=True, return_inverse=True)
-    counts = torch.bincount(inv, minlength=ukey.numel()).to(dt)
-    sums = torch.zeros(ukey.numel(), 3, dtype=dt, device=dev).index_add_(0, inv, pts.reshape(b * n, 3))
+    ukey, inv, counts = torch.unique(key, sorted=True, return_inverse=True, return_counts=True)
+    ukey = ukey.long()
+    counts = counts.to(dt)
+    sums = torch.zeros(ukey.numel(), 3, dtype=dt, device=dev).index_add_(0, inv, flat)
     if not all_valid:
         ukey, counts, sums = ukey[:-1], counts[:-1], sums[:-1]
     cent = sums / counts.unsqueeze(1)
