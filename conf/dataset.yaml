@@ -18,13 +18,14 @@ every: 2                     # record every k-th env step (20 Hz control: 10 sca
 max_episode_steps: 300       # 15 s of flight, then a new episode (and a new random track)
 speed_range: [4.0, 12.0]     # m/s, the planner's speed drawn per episode
 action_noise: 0.05           # per-step Gaussian noise on the normalised action (+ a per-episode bias)
+# the rival's start offset, drawn per episode (m, start-yaw frame: x ahead, y left, z up), so the scans
+# hold the rival drone from 1 m to 12 m away; null keeps rival.start_offset
+rival_offset_box: [[1.0, 12.0], [-2.5, 2.5], [0.0, 1.0]]
 overwrite: false
 
 env:
   start_jitter: {position_m: 0.5, yaw_deg: 10.0}
   gate_jitter: {position_m: 0.3, yaw_deg: 5.0}
-rival:
-  start_offset: [5.0, 1.0, 0.0]  # ahead of the agent, so the rival drone shows in the front LiDAR
 
 hydra:
   run:

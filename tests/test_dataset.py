@@ -120,3 +120,22 @@ def test_writer_refuses_existing_and_cleans_up_on_error(tmp_path):
     with pytest.raises(ValueError, match="split"):
         load_scans(dest, "test")
     json.loads((dest / "meta.json").read_text())
+
+
+def test_rival_start_offset_drawn_per_episode_inside_the_box(cli_dataset):
+    """conf/dataset.yaml draws the rival's start per episode, so the scans see it at many ranges."""
+    meta = read_meta(cli_dataset)
+    box = meta["rival_offset_box"]
+    offsets = [ep["rival_offset"] for ep in meta["episodes"]]
+    assert box is not None and len(offsets) >= 2 and None not in offsets
+    for off in offsets:
+        assert all(lo <= v <= hi for v, (lo, hi) in zip(off, box)), (off, box)
+    assert len({tuple(o) for o in offsets}) == len(offsets)  # a fresh draw each episode
+
+
+@pytest.mark.parametrize("box", [[[1, 2], [0, 1]], [[2, 1], [0, 1], [0, 1]], [[0, 1], [0, 1], [0, "x"]]])
+def test_bad_rival_offset_box_is_refused(box):
+    from uav_torchrl.data.collect import check_offset_box
+
+    with pytest.raises(ValueError, match="rival_offset_box must be"):
+        check_offset_box(box)

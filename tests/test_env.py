@@ -116,6 +116,17 @@ def test_random_segment_spawn_starts_between_gates():
     assert len(seen) > 3
 
 
+def test_mixed_spawn_takes_off_from_the_start_or_starts_mid_track():
+    env = make_env(spawn="mixed")
+    start = np.asarray(env.track.start[:3])
+    kinds = []
+    for seed in range(12):
+        _, info = env.reset(seed=seed)
+        at_start = np.allclose(info["position"], start, atol=1e-6) and info["next_gate"] == 0
+        kinds.append(at_start)
+    assert any(kinds) and not all(kinds), kinds
+
+
 def test_gate_and_start_jitter_stay_in_bounds():
     env = make_env(gate_jitter={"position_m": 0.3, "yaw_deg": 5.0}, start_jitter={"position_m": 0.5, "yaw_deg": 10.0})
     env.reset(seed=0)

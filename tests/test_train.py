@@ -85,6 +85,11 @@ def test_bad_overrides_fail_clearly(tmp_path):
     assert kind.returncode == 2 and "collector.kind must be one of" in kind.stderr
     missing = uav_train(f"resume={tmp_path / 'nope.pt'}", f"hydra.run.dir={tmp_path / 'd'}", cwd=tmp_path)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
+    eval_env = uav_train("train.eval_env={spawn: sky}", f"hydra.run.dir={tmp_path / 'e'}", cwd=tmp_path)
+    assert eval_env.returncode == 2 and "env.spawn must be one of" in eval_env.stderr
+    frozen_random = uav_train("model=pointnet", "model.encoder.pretrained=null", f"hydra.run.dir={tmp_path / 'f'}",
+                              cwd=tmp_path)
+    assert frozen_random.returncode == 2 and "model.encoder.freeze=true needs" in frozen_random.stderr
 
 
 def test_two_job_multirun_completes(tmp_path):
@@ -168,3 +173,24 @@ def test_training_records_every_kth_episode_to_mcap(tmp_path):
     assert files and not list((out / "episodes").glob("*.part"))
     ep = read_episode(files[0])
     assert ep["complete"] and ep["topics"]["/rl/step"] > 0
+
+
+def test_pointnet_fine_tuned_end_to_end_trains_the_encoder_and_evaluates(tmp_path):
+    """model.encoder.freeze=false: the encoder is part of the actor, PPO changes it, uav-eval loads it."""
+    out = tmp_path / "run"
+    proc = uav_train(*tiny(out, 256, "model=pointnet", "transforms=raw", "model.encoder.freeze=false",
+                           "model.encoder.shared=true"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    from transforms.pointnet import load_pointnet_encoder
+
+    shipped = load_pointnet_encoder().state_dict()
+    trained = load_checkpoint(out / "checkpoints" / "final.pt")["actor"]
+    enc = {k.split("module.encoder.", 1)[1]: v for k, v in trained.items() if "module.encoder." in k}
+    assert set(enc) == set(shipped)
+    assert any(not torch.equal(enc[k], shipped[k]) for k in shipped)  # fine-tuned, starting from the shipped one
+    ev = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={out / 'checkpoints' / 'final.pt'}",
+                         "episodes=1", "rival=none", f"env.track_file={DATA / 'two_gates.yaml'}", "env.time_limit_s=3",
+                         "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True,
+                        text=True, timeout=600)
+    assert ev.returncode == 0, ev.stderr[-3000:]
+    assert json.loads((tmp_path / "eval" / "eval.json").read_text())["episodes"] == 1

@@ -44,3 +44,14 @@ def build(cls: type[T], data: Any, where: str = "") -> T:
 def to_dict(obj: Any) -> Any:
     """Dataclass (nested) -> plain dict, for logging and pickling into worker processes."""
     return dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else obj
+
+
+def deep_merge(base: Mapping, overrides: Mapping) -> dict:
+    """A copy of ``base`` with ``overrides`` applied, nested mappings merged key by key."""
+    out = dict(base)
+    for key, value in dict(overrides).items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Optional
+from typing import Any, Optional
 
 COLLECTORS = ("sync", "multi_sync", "ray")
 DEVICES = ("auto", "cpu", "cuda")
@@ -80,6 +80,7 @@ class RunParams:
     plot_every_batches: int = 5
     select: str = "best_eval"  # best_eval: the checkpoint with the best periodic evaluation is "best.pt"
     record_every_episodes: int = 0  # > 0: every K-th training episode of each env to <run>/episodes/*.mcap
+    eval_env: Any = None  # env.* overrides of the periodic evaluation, e.g. {spawn: start}; null = none
 
     def __post_init__(self) -> None:
         for name in ("eval_every_frames", "eval_episodes", "checkpoint_every_frames", "plot_every_batches"):

@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from ..envs.torchrl_env import EnvFactory
 from ..logging.metrics import MetricsLogger, plot_curves
+from ..models.encoder import policy_pipeline
 from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict
 from .checkpoint import load_checkpoint, save_checkpoint
@@ -62,9 +63,10 @@ def train(cfg, out_dir: Path) -> dict:
     torch.manual_seed(cfg.seed)
     device = resolve_device(cfg.device)
     config = to_dict(cfg)
-    make_env = EnvFactory(config, pipeline=config.get("transforms"))
+    pipeline = policy_pipeline(config.get("transforms"), cfg.model)
+    make_env = EnvFactory(config, pipeline=pipeline)
     if cfg.train.record_every_episodes:
-        train_env = EnvFactory(config, pipeline=config.get("transforms"),
+        train_env = EnvFactory(config, pipeline=pipeline,
                                record=(str(out_dir / "episodes"), cfg.train.record_every_episodes))
     else:
         train_env = make_env
@@ -110,7 +112,8 @@ def train(cfg, out_dir: Path) -> dict:
 
     seed_next_batch()
     logger = MetricsLogger(out_dir, tensorboard=cfg.logger.tensorboard)
-    eval_env = make_env()
+    eval_config = {**config, "env": to_dict(cfg.eval_env_params())}
+    eval_env = EnvFactory(eval_config, pipeline=pipeline)()
     next_eval = (frames // cfg.train.eval_every_frames + 1) * cfg.train.eval_every_frames
     next_ckpt = (frames // cfg.train.checkpoint_every_frames + 1) * cfg.train.checkpoint_every_frames
     stop = _Stop()

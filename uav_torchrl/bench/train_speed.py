@@ -11,6 +11,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ..envs.torchrl_env import EnvFactory
+from ..models.encoder import EncoderParams, policy_pipeline
 from ..models.policy import ModelParams, make_actor_critic
 from .env_speed import median_time
 
@@ -41,37 +42,53 @@ def bench_training(cfg: dict, pipelines: dict[str, list], frames: int = 1024, re
         fps = _collector_fps(make_env, actor, frames, repeats)
         rows.append({"name": f"collector, {name} + policy", "median": fps, "unit": "frames/s",
                      "notes": f"{bare_fps / fps:.2f}x the bare env's time per frame"})
-    rows += _ppo_update_rows(EnvFactory(cfg), frames, repeats)
+    rows += _ppo_update_rows(EnvFactory(cfg), {"state-only MLP 2x256": ModelParams(use_features=False)}, frames, repeats)
+    chain = pipelines.get("transforms chain")
+    if chain:
+        frozen = ModelParams(use_features=True)
+        tuned = ModelParams(use_features=True, encoder=EncoderParams(freeze=False))
+        rows += _ppo_update_rows(EnvFactory(cfg, pipeline=policy_pipeline(chain, frozen)),
+                                 {"PointNet frozen (features stored per frame)": frozen,
+                                  "PointNet fine-tuned end to end": tuned}, frames, repeats)
     return rows
 
 
-def _ppo_update_rows(make_env, frames: int, repeats: int) -> list[dict]:
+def _ppo_update_rows(make_env, models: dict[str, ModelParams], frames: int, repeats: int) -> list[dict]:
+    """PPO update and GAE samples/s of each model on one batch collected from ``make_env``."""
     env = make_env()
-    actor, critic = make_actor_critic(env.observation_spec["state"].shape[-1], ModelParams(use_features=False))
+    state_dim = env.observation_spec["state"].shape[-1]
+    first = next(iter(models.values()))
     with torch.no_grad():
-        batch = env.rollout(frames, actor, break_when_any_done=False)
+        batch = env.rollout(frames, make_actor_critic(state_dim, first)[0], break_when_any_done=False)
     env.close()
-    loss_module = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=0.2, entropy_coeff=0.0,
-                              critic_coeff=0.5, normalize_advantage=True)
-    GAE(gamma=0.99, lmbda=0.95, value_network=critic)(batch)
-    opt = torch.optim.Adam(loss_module.parameters(), lr=3e-4)
+    rows = []
     minibatch = 256
+    for name, params in models.items():
+        actor, critic = make_actor_critic(state_dim, params)
+        data = batch.clone()
+        loss_module = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=0.2, entropy_coeff=0.0,
+                                  critic_coeff=0.5, normalize_advantage=True)
+        with torch.no_grad():
+            GAE(gamma=0.99, lmbda=0.95, value_network=critic)(data)
+        opt = torch.optim.Adam(loss_module.parameters(), lr=3e-4)
 
-    def epoch() -> None:
-        for idx in torch.randperm(frames).split(minibatch):
-            out = loss_module(batch[idx])
-            loss = out["loss_objective"] + out["loss_critic"]
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
+        def epoch() -> None:
+            for idx in torch.randperm(frames).split(minibatch):
+                out = loss_module(data[idx])
+                loss = out["loss_objective"] + out["loss_critic"]
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
 
-    seconds = median_time(epoch, repeats)
-    start = time.perf_counter()
-    with torch.no_grad():
-        GAE(gamma=0.99, lmbda=0.95, value_network=critic)(batch)
-    gae_s = time.perf_counter() - start
-    return [
-        {"name": "PPO update, state-only MLP 2x256", "median": frames / seconds, "unit": "samples/s",
-         "notes": f"minibatch {minibatch}, loss + backward + Adam"},
-        {"name": "GAE over a batch", "median": frames / gae_s, "unit": "samples/s", "notes": "critic forward + GAE"},
-    ]
+        seconds = median_time(epoch, repeats)
+        start = time.perf_counter()
+        with torch.no_grad():
+            GAE(gamma=0.99, lmbda=0.95, value_network=critic)(data)
+        gae_s = time.perf_counter() - start
+        rows += [
+            {"name": f"PPO update, {name}", "median": frames / seconds, "unit": "samples/s",
+             "notes": f"minibatch {minibatch}, loss + backward + Adam"},
+            {"name": f"GAE over a batch, {name}", "median": frames / gae_s, "unit": "samples/s",
+             "notes": "critic forward + GAE"},
+        ]
+    return rows

@@ -60,6 +60,10 @@ def main(cfg: DictConfig) -> None:
         for r in bench_transforms(repeats=max(5, params.repeats)):
             notes = f"{r['baseline']} {r['baseline_median_ms']:.2f} ms, {r['ratio']:.2f}x faster" if r.get("baseline") else ""
             rows.append({"name": r["name"], "median": r["median_ms"], "unit": "ms", "notes": notes})
+        if params.transforms:
+            from ..bench.chain_speed import bench_chain
+
+            rows += bench_chain(env_cfg, params.transforms, seed=params.seed)
     print(format_table(rows))
     out = run_dir() / "bench.json"
     atomic_write_json(out, {

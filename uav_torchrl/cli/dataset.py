@@ -36,7 +36,8 @@ def make_dataset(cfg: DatasetConfig, out: Path, config: dict | None = None) -> d
     try:
         return record_dataset(
             out, env_kwargs, cfg.seed, counts, every=cfg.every, max_episode_steps=cfg.max_episode_steps,
-            speed_range=tuple(cfg.speed_range), action_noise=cfg.action_noise, overwrite=cfg.overwrite,
+            speed_range=tuple(cfg.speed_range), action_noise=cfg.action_noise,
+            rival_offset_box=cfg.rival_offset_box, overwrite=cfg.overwrite,
             meta={"config": config or {}}, progress=progress,
         )
     finally:

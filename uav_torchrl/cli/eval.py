@@ -31,7 +31,9 @@ from ..logging.episode_record import episode_summary, git_commit, record_gym_ste
 from ..logging.files import atomic_write_json
 from ..logging.mcap_writer import EpisodeRecorder
 from ..logging.plots import plot_topdown
-from ..params import to_dict
+from ..models.encoder import policy_pipeline
+from ..models.policy import ModelParams
+from ..params import build, to_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import EvalConfig, validate
 
@@ -47,7 +49,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         unwrapped = env
     else:
         actor, critic, train_config = load_policy(cfg.checkpoint)
-        env = EnvFactory(to_dict(cfg), pipeline=train_config.get("transforms"))()
+        model = build(ModelParams, train_config["model"], "model")
+        env = EnvFactory(to_dict(cfg), pipeline=policy_pipeline(train_config.get("transforms"), model))()
         unwrapped = env.base_env.env
     bar_width = unwrapped.params.world.gate_bar_width
     commit = git_commit() if cfg.record else ""

@@ -59,6 +59,8 @@ class DatasetConfig(TaskConfig):
     max_episode_steps: int = 300
     speed_range: list = field(default_factory=lambda: [4.0, 12.0])  # m/s, planner speed drawn per episode
     action_noise: float = 0.05  # std of the per-step action noise (normalised actions)
+    # per-episode rival start offset [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]] (m, start-yaw frame); null: rival.start_offset
+    rival_offset_box: Optional[list] = None
     overwrite: bool = False
 
     def __post_init__(self) -> None:
@@ -69,6 +71,10 @@ class DatasetConfig(TaskConfig):
             raise ValueError(f"speed_range must be [low, high] with 0 < low <= high, got {list(self.speed_range)}")
         if self.action_noise < 0:
             raise ValueError(f"action_noise must be >= 0, got {self.action_noise}")
+        if self.rival_offset_box is not None:
+            from ..data.collect import check_offset_box
+
+            check_offset_box(self.rival_offset_box)
 
 
 PRETRAIN_TASKS = ("denoise", "segment")

@@ -8,6 +8,8 @@ from typing import Any, Optional
 from hydra.core.config_store import ConfigStore
 
 from ..algo.config import DEVICES, CollectorParams, PPOParams, RunParams
+from ..envs.config import EnvParams
+from ..params import build, deep_merge, to_dict
 from ..models.policy import ModelParams
 from .schema import TaskConfig
 
@@ -31,6 +33,11 @@ class TrainConfig(TaskConfig):
     def __post_init__(self) -> None:
         if self.device not in DEVICES:
             raise ValueError(f"device must be one of {DEVICES}, got {self.device!r}")
+        self.eval_env_params()  # a bad train.eval_env fails here, before any work
+
+    def eval_env_params(self) -> EnvParams:
+        """``env`` with the ``train.eval_env`` overrides of the periodic evaluation applied."""
+        return build(EnvParams, deep_merge(to_dict(self.env), self.train.eval_env or {}), "train.eval_env")
 
 
 def register() -> None:

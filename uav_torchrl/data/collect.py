@@ -17,7 +17,7 @@ import hashlib
 import math
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -77,6 +77,7 @@ def record_dataset(
     max_episode_steps: int = 300,
     speed_range: tuple[float, float] = (4.0, 12.0),
     action_noise: float = 0.1,
+    rival_offset_box: Sequence[Sequence[float]] | None = None,
     overwrite: bool = False,
     meta: dict | None = None,
     progress: Callable[[int, dict], None] | None = None,
@@ -84,7 +85,9 @@ def record_dataset(
     """Record ``counts[split]`` scans per split into the dataset directory ``out``; return the meta dict.
 
     ``env_kwargs`` are ``GateRaceEnv``'s arguments (``env, track, lidar, rival, reward``). ``progress(n,
-    postfix)`` is called after every recorded scan with the number just added.
+    postfix)`` is called after every recorded scan with the number just added. ``rival_offset_box``
+    (``[[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]]``, m, in the start-yaw frame) draws the rival's start
+    offset per episode, so the scans see the rival drone at every range, not only where the race puts it.
     """
     if every < 1 or max_episode_steps < 1:
         raise ValueError(f"every and max_episode_steps must be >= 1, got {every}, {max_episode_steps}")
@@ -93,8 +96,10 @@ def record_dataset(
         raise ValueError(f"speed_range must be 0 < low <= high, got {list(speed_range)}")
     if not (math.isfinite(action_noise) and action_noise >= 0):
         raise ValueError(f"action_noise must be >= 0, got {action_noise}")
+    box = check_offset_box(rival_offset_box)
     env = GateRaceEnv(**env_kwargs)
     policy = PerturbedBaseline(env, action_noise)
+    base_rival = env.rival_params
     rays = env.lidar_params.num_rays
     episodes: list[dict] = []
     start = time.perf_counter()
@@ -106,8 +111,12 @@ def record_dataset(
                 index = 0
                 while not writer.full(split):
                     ep_seed = episode_seed(seed, split, index)
-                    obs, info = env.reset(seed=ep_seed)
                     rng = np.random.default_rng(ep_seed)
+                    offset = None
+                    if box is not None and base_rival.enabled:
+                        offset = tuple(float(rng.uniform(lo_, hi_)) for lo_, hi_ in box)
+                        env.rival_params = dataclasses.replace(base_rival, start_offset=offset)
+                    obs, info = env.reset(seed=ep_seed)
                     speed = float(rng.uniform(lo, hi))
                     policy.reset(rng, speed)
                     n_rec, t, end = 0, 0, "max_steps"
@@ -130,6 +139,7 @@ def record_dataset(
                             break
                     episodes.append({"episode": episode, "split": split, "seed": ep_seed, "track": env.track.name,
                                      "track_fingerprint": track_fingerprint(env.track), "speed": round(speed, 3),
+                                     "rival_offset": None if offset is None else [round(v, 3) for v in offset],
                                      "scans": n_rec, "steps": t, "end": end})
                     episode += 1
                     index += 1
@@ -139,6 +149,7 @@ def record_dataset(
                 "max_episode_steps": int(max_episode_steps),
                 "speed_range": [lo, hi],
                 "action_noise": float(action_noise),
+                "rival_offset_box": None if box is None else [list(b) for b in box],
                 "env_steps": steps,
                 "seconds": round(time.perf_counter() - start, 2),
                 "episodes": episodes,
@@ -147,4 +158,19 @@ def record_dataset(
             writer.close(info_meta)
             return {**info_meta, "counts": dict(writer.counts), "label_histogram": writer.label_histogram(), "rays": rays}
     finally:
+        env.rival_params = base_rival
         env.close()
+
+
+def check_offset_box(box) -> tuple[tuple[float, float], ...] | None:
+    if box is None:
+        return None
+    try:
+        rows = [tuple(float(v) for v in row) for row in box]
+    except (TypeError, ValueError):
+        rows = []
+    if len(rows) != 3 or any(len(r) != 2 or not (math.isfinite(r[0]) and math.isfinite(r[1]) and r[0] <= r[1])
+                             for r in rows):
+        raise ValueError(f"rival_offset_box must be [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]] with lo <= hi, "
+                         f"got {box!r}")
+    return tuple(rows)

@@ -13,7 +13,7 @@ from ..sim.quadrotor import QuadrotorParams
 from ..sim.track import Track, TrackError, load_track, random_track, track_from_dict
 from ..sim.world import WorldParams
 
-SPAWNS = ("start", "random_segment")
+SPAWNS = ("start", "random_segment", "mixed")
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
 
@@ -53,7 +53,7 @@ class EnvParams:
     max_distance: float = 30.0  # m: farther than this from the next gate terminates ("lost")
     time_limit_s: float = 300.0  # the seed paper's timer (truncation)
     max_steps: Optional[int] = None  # truncation; default time_limit_s * control_hz
-    spawn: str = "start"  # "start" (the paper) or "random_segment"
+    spawn: str = "start"  # "start" (the paper), "random_segment", or "mixed" (each with probability 1/2)
     start_jitter: JitterParams = field(default_factory=JitterParams)
     gate_jitter: JitterParams = field(default_factory=JitterParams)
     observed_gates: int = 2  # next gates in the state vector

@@ -30,7 +30,7 @@ Config (``conf/env/race.yaml`` unless noted; defaults)
     ``env.action.max_speed / max_yaw_rate`` 15 m/s / 3 rad/s
     ``env.laps``, ``env.max_distance``      1 lap, 30 m
     ``env.time_limit_s``, ``env.max_steps`` 300 s, null (= time limit x control rate)
-    ``env.spawn``                           ``start`` | ``random_segment``
+    ``env.spawn``                           ``start`` | ``random_segment`` | ``mixed`` (1/2 each)
     ``env.start_jitter``, ``gate_jitter``   ``{position_m, yaw_deg}``, both 0
     ``env.observed_gates``                  2
     ``env.track_file`` / ``track=``         a YAML path / ``soccer_easy``, ``soccer_medium``, ``random``
@@ -152,7 +152,10 @@ class GateRaceEnv(gym.Env):
         j = p.start_jitter
         dx, dy = rng.uniform(-j.position_m, j.position_m, 2) if j.position_m > 0 else (0.0, 0.0)
         dyaw = math.radians(rng.uniform(-j.yaw_deg, j.yaw_deg)) if j.yaw_deg > 0 else 0.0
-        if p.spawn == "start":
+        spawn = p.spawn
+        if spawn == "mixed":  # half the episodes from the start (take-off), half mid-track
+            spawn = "start" if rng.random() < 0.5 else "random_segment"
+        if spawn == "start":
             x, y, z, yaw_deg = track.start
             return np.array([x + dx, y + dy, z]), math.radians(yaw_deg) + dyaw, 0, z > 0.3
         gates = track.gates

@@ -1,8 +1,9 @@
-"""Actor and critic for PPO: MLP heads over the flight state and (optionally) per-frame PointNet features.
+"""Actor and critic for PPO: MLP heads over the flight state and (optionally) PointNet features.
 
-In: ``"state"`` (..., S) and, with ``use_features``, ``("lidar", "features")`` (..., F) written by the
-``PointNetFeatures`` transform (the frozen, pretrained encoder runs once per frame in the env, not once
-per PPO epoch). Out: the actor writes ``loc``, ``scale``, ``action`` (..., 4) and ``action_log_prob``;
+In: ``"state"`` (..., S) and, with ``use_features``, ``("lidar", "features")`` (..., F): written in the env
+by the frozen pretrained encoder (``model.encoder.freeze=true``: once per frame, not once per PPO epoch),
+or by an encoder module inside the actor and critic that PPO trains end to end (``freeze=false``;
+``models/encoder.py``). Out: the actor writes ``loc``, ``scale``, ``action`` (..., 4) and ``action_log_prob``;
 the critic writes ``state_value`` (..., 1). The action std is state-independent: either the seed paper's
 schedule (``StdSchedule``, set from the frame counter) or learned.
 """
@@ -12,14 +13,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import torch
-from tensordict.nn import TensorDictModule
+from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.modules.distributions import IndependentNormal
 
+from .encoder import FEATURES_KEY, EncoderParams, encoder_modules
+
 DISTRIBUTIONS = ("tanh_normal", "normal")
-FEATURES_KEY = ("lidar", "features")
 
 
 @dataclass
@@ -52,6 +54,7 @@ class ModelParams:
     use_features: bool = True  # read ("lidar", "features"); false = state-only MLP
     feature_dim: int = 256
     std: StdSchedule = field(default_factory=StdSchedule)
+    encoder: EncoderParams = field(default_factory=EncoderParams)
 
     def __post_init__(self) -> None:
         if self.distribution not in DISTRIBUTIONS:
@@ -121,6 +124,13 @@ def make_actor_critic(state_dim: int, params: ModelParams) -> tuple[Probabilisti
     feat = params.feature_dim if params.use_features else 0
     gaussian = GaussianHead(Head(state_dim, feat, params.hidden, 4), 4, params.std)
     module = TensorDictModule(gaussian, in_keys=in_keys, out_keys=["loc", "scale"])
+    critic = ValueOperator(Head(state_dim, feat, params.hidden, 1), in_keys=in_keys)
+    if params.use_features and not params.encoder.freeze:
+        actor_enc, critic_enc = encoder_modules(params.encoder)
+        if actor_enc.module.encoder.out_dim != feat:
+            raise ValueError(f"model.feature_dim={feat} but the encoder gives {actor_enc.module.encoder.out_dim} features")
+        module = TensorDictSequential(actor_enc, module)
+        critic = TensorDictSequential(critic_enc, critic)
     spec = Bounded(-1.0, 1.0, (4,), dtype=torch.float32)
     if params.distribution == "tanh_normal":
         dist, kwargs = TanhNormal, {"low": -1.0, "high": 1.0}
@@ -130,9 +140,11 @@ def make_actor_critic(state_dim: int, params: ModelParams) -> tuple[Probabilisti
         module, in_keys=["loc", "scale"], spec=spec, distribution_class=dist, distribution_kwargs=kwargs,
         return_log_prob=True,
     )
-    critic = ValueOperator(Head(state_dim, feat, params.hidden, 1), in_keys=in_keys)
     return actor, critic
 
 
 def gaussian_head(actor: ProbabilisticActor) -> GaussianHead:
-    return actor.module[0].module
+    for m in actor.modules():
+        if isinstance(m, GaussianHead):
+            return m
+    raise ValueError("the actor holds no GaussianHead")

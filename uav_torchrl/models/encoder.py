@@ -1,0 +1,118 @@
+"""Where the policy's PointNet features come from: a frozen encoder in the env, or a trained one in the policy.
+
+``model.encoder.freeze=true`` (the CPU default): the encoder runs once per frame as a TorchRL transform at
+the end of the env's transform chain and writes ``("lidar", "features")``; the collector stores them and
+PPO's epochs and GAE only run the small heads. ``freeze=false``: the encoder is a module of the actor and
+of the critic (one copy each, or one shared with ``shared=true``), reads the points and mask of the chain
+and is trained end to end by PPO; GAE and every epoch re-run it (the cost is in BENCHMARKS.md).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import Optional
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from transforms.pointnet import PointNetEncoder, load_pointnet_encoder, masked_max_pool
+
+__all__ = ["EncoderParams", "FEATURES_KEY", "build_encoder", "policy_pipeline", "encoder_modules"]
+
+FEATURES_KEY = ("lidar", "features")
+SHIPPED = "shipped"
+
+
+@dataclass
+class EncoderParams:
+    """The policy's PointNet encoder (``model.encoder.*``; used when ``model.use_features``)."""
+
+    pretrained: Optional[str] = SHIPPED  # "shipped" (transforms/weights), a weights file, or null (random init)
+    freeze: bool = True  # true: run in the env once per frame; false: fine-tuned end to end inside the policy
+    shared: bool = False  # freeze=false: one encoder for actor and critic (false: a copy each)
+    widths: list = field(default_factory=lambda: [64, 128, 256])  # pretrained=null only
+    points_key: list = field(default_factory=lambda: ["lidar", "points_dn"])
+    mask_key: list = field(default_factory=lambda: ["lidar", "keep"])
+
+    def __post_init__(self) -> None:
+        if self.freeze and self.pretrained is None:
+            raise ValueError("model.encoder.freeze=true needs model.encoder.pretrained (a frozen random encoder "
+                             "would differ in every collector worker); set pretrained=shipped or a file, or freeze=false")
+        for name in ("points_key", "mask_key"):
+            key = getattr(self, name)
+            if isinstance(key, str):
+                setattr(self, name, [key])
+            elif not key or not all(isinstance(k, str) for k in key):
+                raise ValueError(f"model.encoder.{name} must be a tensordict key (a list of strings), got {key!r}")
+
+    @property
+    def keys(self) -> list[tuple[str, ...]]:
+        return [tuple(self.points_key), tuple(self.mask_key)]
+
+
+def build_encoder(params: EncoderParams) -> PointNetEncoder:
+    """The encoder: the shipped or given pretrained weights, or a fresh one of ``widths``."""
+    if params.pretrained is None:
+        return PointNetEncoder(widths=tuple(params.widths))
+    return load_pointnet_encoder(None if params.pretrained == SHIPPED else params.pretrained)
+
+
+def _writes_features(chain: list[dict]) -> bool:
+    for entry in chain:
+        out_keys = entry.get("out_keys")
+        if out_keys is None and entry.get("name") == "PointNetFeatures":  # its default out key
+            return True
+        if any(list(k) == list(FEATURES_KEY) for k in out_keys or [] if isinstance(k, (list, tuple))):
+            return True
+    return False
+
+
+def policy_pipeline(chain: list[dict] | None, model) -> list[dict]:
+    """The env's transform chain for a policy with ``model`` (``ModelParams``): ``chain`` plus, for a frozen
+    encoder, the ``PointNetFeatures`` stage that writes ``("lidar", "features")``.
+
+    A chain that already writes the features (``PointSegmentation`` with a third out key: the shipped
+    segmentation net's encoder IS the shipped encoder, so one pass gives labels and features) keeps them
+    when the encoder is the shipped one; any other encoder file gets its own stage.
+    """
+    chain = list(chain or [])
+    if not model.use_features or not model.encoder.freeze:
+        return chain
+    enc = model.encoder
+    if enc.pretrained == SHIPPED and _writes_features(chain):
+        return chain
+    stage = {"name": "PointNetFeatures", "in_keys": [list(k) for k in enc.keys], "out_keys": [list(FEATURES_KEY)]}
+    if enc.pretrained != SHIPPED:
+        stage["weights"] = enc.pretrained
+    return chain + [stage]
+
+
+class _Encode(nn.Module):
+    def __init__(self, encoder: PointNetEncoder):
+        super().__init__()
+        self.encoder = encoder
+
+    def forward(self, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        # the unchecked path: no data-dependent checks, so GAE/PPO may vmap over it (the env's
+        # transforms already checked these clouds)
+        batch, n = points.shape[:-2], points.shape[-2]
+        pts, msk = points.reshape(-1, n, points.shape[-1]), mask.reshape(-1, n).bool()
+        _, last = self.encoder.point_features(pts, msk)
+        return masked_max_pool(last, msk).reshape(*batch, -1)
+
+
+def encoder_modules(params: EncoderParams) -> tuple[TensorDictModule, TensorDictModule]:
+    """(actor's, critic's) trainable encoder modules ``points, mask -> ("lidar", "features")`` (freeze=false).
+
+    ``shared=true`` returns the same module twice.
+    """
+    encoder = build_encoder(params).train()
+    for p in encoder.parameters():
+        p.requires_grad_(True)
+    actor_enc = TensorDictModule(_Encode(encoder), in_keys=params.keys, out_keys=[FEATURES_KEY])
+    if params.shared:
+        return actor_enc, actor_enc
+    critic_enc = TensorDictModule(_Encode(copy.deepcopy(encoder)), in_keys=params.keys, out_keys=[FEATURES_KEY])
+    return actor_enc, critic_enc
