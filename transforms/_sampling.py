@@ -11,7 +11,7 @@ _U32 = 0xFFFFFFFF
 
 
 def _hash32(x: torch.Tensor) -> torch.Tensor:
-    """A 32-bit integer mix (int64 tensors in, values in [0, 2**32) out; no int64 overflow)."""
+    """A 32-bit integer mix (int64 tensors or arrays in, values in [0, 2**32) out; no int64 overflow)."""
     x = x & _U32
     x = (((x >> 16) ^ x) * 0x45D9F3B) & _U32
     x = (((x >> 16) ^ x) * 0x45D9F3B) & _U32
@@ -25,6 +25,12 @@ def voxel_hash(ijk: torch.Tensor, seed: int) -> torch.Tensor:
     batch, and (with a fixed grid origin) a voxel that stays occupied from frame to frame keeps its
     score, which keeps the subsample stable.
     """
+    if ijk.device.type == "cpu":  # the same arithmetic in numpy: a third of torch's per-op overhead
+        a = ijk.numpy()
+        h = _hash32(np.full(a.shape[0], seed & _U32, dtype=np.int64) + 0x9E3779B9)
+        for d in range(3):
+            h = _hash32(h ^ (a[:, d] & _U32))
+        return torch.from_numpy(h)
     h = _hash32(torch.full_like(ijk[:, 0], seed & _U32) + 0x9E3779B9)
     for d in range(3):
         h = _hash32(h ^ (ijk[:, d] & _U32))

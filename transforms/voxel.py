@@ -76,6 +76,10 @@ def voxel_downsample(
     all_valid = bool(valid.all())
     if not all_valid and not bool(valid.any()):
         return _shaped()
+    if b == 1 and not all_valid:  # one cloud (an env step): keep its valid points, then no masking below
+        pts = pts[valid].unsqueeze(0)
+        n = pts.shape[1]
+        valid, all_valid = valid.new_ones(1, n), True
 
     # Grid coords are floor((p - anchor) / voxel_size), monotone in p, so their bounds come from the
     # points' bounds: one aminmax pass instead of one over the coords.
@@ -146,6 +150,11 @@ def voxel_downsample(
             out[0, :v] = cent
             out_mask[0, :v] = True
             return _shaped()
+        if subsample == "random":  # the M lowest seeded hashes, in voxel-key order
+            idx = torch.sort(_voxel_scores(ukey, dims, cmin, seed), stable=True).indices[:m].sort().values
+            out[0] = cent[idx]
+            out_mask[0] = True
+            return _shaped()
         vb = torch.zeros(v, dtype=torch.long, device=dev)
         nb = torch.tensor([v], device=dev)
         rank = torch.arange(v, device=dev)
@@ -173,13 +182,8 @@ def voxel_downsample(
     padded[r, q] = cent[sel]
     occupied = torch.zeros(k, vmax, dtype=torch.bool, device=dev)
     occupied[r, q] = True
-    rest = ukey[sel]
-    ijk = torch.empty(rest.numel(), 3, dtype=torch.long, device=dev)
-    for d in (2, 1, 0):  # decode the key back to grid coords (relative to this cloud's origin)
-        ijk[:, d] = rest % dims[d] + cmin[d]
-        rest = torch.div(rest, dims[d], rounding_mode="floor")
     score = torch.full((k, vmax), 2**40, dtype=torch.long, device=dev)
-    score[r, q] = voxel_hash(ijk, seed)
+    score[r, q] = _voxel_scores(ukey[sel], dims, cmin, seed)
     if subsample == "fps":
         idx = farthest_point_sample(padded, occupied, m, score.argmin(dim=1))
     else:
@@ -188,6 +192,16 @@ def voxel_downsample(
     out[big] = padded.gather(1, idx.unsqueeze(-1).expand(-1, -1, 3))
     out_mask[big] = True
     return _shaped()
+
+
+def _voxel_scores(keys: torch.Tensor, dims: list[int], cmin: torch.Tensor, seed: int) -> torch.Tensor:
+    """The seeded hash of each voxel's grid coords, decoded from its linear key (the cloud offset drops out)."""
+    ijk = torch.empty(keys.numel(), 3, dtype=torch.long, device=keys.device)
+    rest = keys
+    for d in (2, 1, 0):
+        ijk[:, d] = rest % dims[d] + cmin[d]
+        rest = torch.div(rest, dims[d], rounding_mode="floor")
+    return voxel_hash(ijk, seed)
 
 
 class VoxelDownsample(CloudTransform):

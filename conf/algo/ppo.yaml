@@ -11,3 +11,4 @@ critic_coeff: 0.5
 max_grad_norm: 1.0
 normalize_advantage: true
 anneal_lr: false
+critic_loss: smooth_l1

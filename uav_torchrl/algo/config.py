@@ -2,11 +2,41 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any, Optional
 
 COLLECTORS = ("sync", "multi_sync", "ray")
 DEVICES = ("auto", "cpu", "cuda")
+
+
+CRITIC_LOSSES = ("smooth_l1", "l2", "l1")
+
+
+@dataclass
+class WarmStartParams:
+    """Imitation warm start: before PPO, fit the actor to a teacher (the baseline planner, faster) by
+    regression on its actions, then train only the critic for ``critic_batches`` PPO batches.
+
+    The teacher reads the simulator (privileged); the student only its observations. ``frames=0``: off.
+    """
+
+    frames: int = 0  # demonstration frames (0 = no warm start: PPO from scratch)
+    teacher_speed: float = 15.0  # m/s: the planner's speed limit (the rival flies 10)
+    teacher_accel: float = 10.0  # m/s^2 (the rival: 5)
+    action_noise: float = 0.05  # std of the noise on the EXECUTED action (labels stay clean): states off the line
+    rounds: int = 3  # DAgger rounds: the teacher flies the first, the student the others (teacher labels)
+    epochs: int = 30  # regression epochs over all the data after each round
+    lr: float = 1e-3
+    minibatch_size: int = 256
+    critic_batches: int = 2  # PPO batches that train the critic only, so the advantages make sense first
+
+    def __post_init__(self) -> None:
+        if self.frames < 0 or self.epochs < 1 or self.minibatch_size < 1 or self.critic_batches < 0 or self.rounds < 1:
+            raise ValueError(f"algo.warm_start needs frames >= 0, rounds, epochs, minibatch_size >= 1, critic_batches >= 0; "
+                             f"got {self.frames}, {self.rounds}, {self.epochs}, {self.minibatch_size}, {self.critic_batches}")
+        if not (self.teacher_speed > 0 and self.teacher_accel > 0 and self.lr > 0 and self.action_noise >= 0):
+            raise ValueError(f"algo.warm_start needs teacher_speed, teacher_accel, lr > 0 and action_noise >= 0; got "
+                             f"{self.teacher_speed}, {self.teacher_accel}, {self.lr}, {self.action_noise}")
 
 
 @dataclass
@@ -24,6 +54,8 @@ class PPOParams:
     max_grad_norm: float = 1.0
     normalize_advantage: bool = True
     anneal_lr: bool = False  # linearly to 0 over collector.total_frames
+    critic_loss: str = "smooth_l1"  # smooth_l1 | l2 | l1 (ClipPPOLoss's loss_critic_type)
+    warm_start: WarmStartParams = field(default_factory=WarmStartParams)
 
     def __post_init__(self) -> None:
         if not self.lr > 0:
@@ -35,6 +67,8 @@ class PPOParams:
         for name in ("epochs", "minibatch_size"):
             if getattr(self, name) < 1:
                 raise ValueError(f"algo.{name} must be >= 1, got {getattr(self, name)}")
+        if self.critic_loss not in CRITIC_LOSSES:
+            raise ValueError(f"algo.critic_loss must be one of {CRITIC_LOSSES}, got {self.critic_loss!r}")
         for name in ("entropy_coeff", "critic_coeff", "max_grad_norm"):
             if getattr(self, name) < 0:
                 raise ValueError(f"algo.{name} must be >= 0, got {getattr(self, name)}")

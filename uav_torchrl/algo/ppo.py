@@ -19,12 +19,14 @@ from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
 from ..envs.torchrl_env import EnvFactory
+from ..logging.files import atomic_write_json
 from ..logging.metrics import MetricsLogger, plot_curves
 from ..models.encoder import policy_pipeline
 from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict
 from .checkpoint import load_checkpoint, save_checkpoint
 from .collectors import make_collector
+from .imitation import dagger
 from .rollout_stats import episode_stats, evaluate_policy
 
 
@@ -56,6 +58,24 @@ class _Stop:
         signal.signal(signal.SIGTERM, self._old)
 
 
+def warm_start(make_env, actor, cfg, out_dir: Path) -> None:
+    """Imitation warm start (``algo.warm_start``): DAgger rounds with the planner as the teacher."""
+    warm = cfg.algo.warm_start
+    start = time.perf_counter()
+    bar = tqdm(total=warm.rounds, desc=f"warm start ({warm.frames} frames, teacher {warm.teacher_speed} m/s)",
+               unit="round", dynamic_ncols=True)
+
+    def progress(summary: dict) -> None:
+        bar.update(1)
+        bar.set_postfix(frames=summary["frames"], mse=f"{summary['mse']:.4f}")
+
+    rounds = dagger(make_env, actor, warm, cfg.model.distribution, seed=cfg.seed,
+                    workers=max(1, cfg.collector.workers), progress=progress)
+    bar.close()
+    atomic_write_json(out_dir / "warm_start.json", {"rounds": rounds, "seconds": round(time.perf_counter() - start, 1),
+                                                    "params": to_dict(warm)})
+
+
 def train(cfg, out_dir: Path) -> dict:
     """Run PPO as configured by ``cfg`` (a ``TrainConfig``) and write the run's artefacts to ``out_dir``."""
     out_dir = Path(out_dir)
@@ -84,7 +104,7 @@ def train(cfg, out_dir: Path) -> dict:
         entropy_coeff=cfg.algo.entropy_coeff,
         critic_coeff=cfg.algo.critic_coeff,
         normalize_advantage=cfg.algo.normalize_advantage,
-        loss_critic_type="smooth_l1",
+        loss_critic_type=cfg.algo.critic_loss,
     )
     advantage = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=critic, average_gae=False)
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.algo.lr)
@@ -98,6 +118,9 @@ def train(cfg, out_dir: Path) -> dict:
         best = state["extra"].get("best_eval", -math.inf)
     std = cfg.model.std
     gaussian_head(actor).set_std(std.value(frames))
+    warm = cfg.algo.warm_start
+    if warm.frames and not cfg.resume:
+        warm_start(make_env, actor, cfg, out_dir)
 
     total = cfg.collector.total_frames
     if frames >= total:
@@ -144,7 +167,10 @@ def train(cfg, out_dir: Path) -> dict:
             for _ in range(cfg.algo.epochs):
                 for idx in torch.randperm(flat.numel(), device=device).split(cfg.algo.minibatch_size):
                     out = loss_module(flat[idx])
-                    loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+                    if warm.frames and batches <= warm.critic_batches:  # the warm-started actor waits for the critic
+                        loss = out["loss_critic"]
+                    else:
+                        loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
                     optimizer.zero_grad(set_to_none=True)
                     loss.backward()
                     torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.algo.max_grad_norm)

@@ -6,32 +6,54 @@ import math
 
 import numpy as np
 
-from ..sim.rival import SplinePilot, baseline_path
+from ..sim.rival import RivalParams, SplinePilot, baseline_path
 from .gate_race import GateRaceEnv
+
+
+TRACKING = ("time", "path")
 
 
 class BaselinePolicy:
     """Spline planner as a policy for ``GateRaceEnv`` (privileged: it reads the simulator's state).
 
     Call ``reset()`` after ``env.reset()``; ``__call__()`` returns the normalised action (4,) that makes
-    the controller track the timed spline from the spawn point through the remaining gates.
+    the controller track the timed spline from the spawn point through the remaining gates. ``params``
+    (``RivalParams``: speed and acceleration limits) default to the env's rival, i.e. the same planner.
+    ``tracking="time"`` follows the path's schedule (the rival); ``"path"`` follows the path from the
+    point nearest the drone, whenever it gets there: the label a teacher should give a student that is
+    behind or ahead of the schedule (imitation, ``algo/imitation.py``).
     """
 
-    def __init__(self, env: GateRaceEnv):
+    def __init__(self, env: GateRaceEnv, params: RivalParams | None = None, tracking: str = "time"):
+        if tracking not in TRACKING:
+            raise ValueError(f"tracking must be one of {TRACKING}, got {tracking!r}")
         self.env = env.unwrapped if hasattr(env, "unwrapped") else env
+        self.params = params
+        self.tracking = tracking
         self.pilot: SplinePilot | None = None
+        self._index = 0
 
     def reset(self) -> None:
         env = self.env
         s = env.world.states[0]
-        rp = env.rival_params
+        rp = self.params if self.params is not None else env.rival_params
         path = baseline_path(env.track, np.asarray(s.pos), s.yaw, env.params.laps, rp, first_gate=env.progress.next_gate)
         self.pilot = SplinePilot(path, rp)
+        self._index = 0
+
+    def _path_time(self, pos: np.ndarray) -> float:
+        """Schedule time of the path sample nearest ``pos``, searched a little ahead of the last one (the
+        path may pass near itself: a lap later, or the same gate twice)."""
+        path = self.pilot.path
+        window = path.positions[self._index:self._index + 60]  # ~15 m of path
+        self._index += int(np.argmin(np.sum((window - pos) ** 2, axis=1)))
+        return float(path.times[self._index])
 
     def __call__(self, obs=None) -> np.ndarray:
         env = self.env
         s = env.world.states[0]
-        (vx, vy, vz), yaw_rate = self.pilot.command(s, env.t)
+        t = env.t if self.tracking == "time" else self._path_time(np.asarray(s.pos))
+        (vx, vy, vz), yaw_rate = self.pilot.command(s, t)
         c, si = math.cos(s.yaw), math.sin(s.yaw)
         a = env.params.action
         body = np.array([c * vx + si * vy, -si * vx + c * vy, vz]) / a.max_speed

@@ -1,0 +1,141 @@
+"""Imitation warm start for PPO: demonstrations from the baseline planner, regression of the actor on them.
+
+The teacher is the framework's spline planner (``envs/baseline.py``) with its own speed limits, reading
+the simulator's state; the student sees only its observations (state, and the transform chain's
+features). The executed action carries Gaussian noise while the label stays the teacher's clean action
+(DART, Laskey et al. 2017), and later rounds let the student fly while the teacher labels (DAgger), so
+the data covers the states a slightly wrong student drifts into. The teacher follows its path from the
+point nearest the drone (``tracking="path"``), so its label stays right when the student is off schedule.
+"""
+
+from __future__ import annotations
+
+import copy
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import step_mdp
+
+from ..envs.baseline import BaselinePolicy
+from ..sim.rival import RivalParams
+from .config import WarmStartParams
+
+__all__ = ["collect_demonstrations", "dagger", "fit_actor", "TEACHER_KEY"]
+
+TEACHER_KEY = "teacher_action"
+
+
+def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: int, student=None) -> TensorDict:
+    """``frames`` observations labelled by the teacher; the teacher flies (``student=None``) or the student does
+    (its deterministic action), with ``params.action_noise`` on the executed action either way."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    torch.set_num_threads(1)
+    env = make_env()
+    unwrapped = env.base_env.env.unwrapped  # the GateRaceEnv under the native TorchRL env
+    teacher = BaselinePolicy(unwrapped, RivalParams(max_speed=params.teacher_speed, max_accel=params.teacher_accel),
+                             tracking="path")
+    rng = np.random.default_rng(seed)
+    rows = []
+    env.set_seed(seed)
+    td = env.reset()
+    teacher.reset()
+    try:
+        while len(rows) < frames:
+            label = teacher()
+            if student is None:
+                action = label
+            else:
+                with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+                    action = student(td.select(*keys).clone())["action"].numpy()
+            executed = np.clip(action + rng.normal(0.0, params.action_noise, 4), -1.0, 1.0).astype(np.float32)
+            obs = td.select(*keys).clone()
+            obs[TEACHER_KEY] = torch.as_tensor(label)
+            rows.append(obs)
+            td["action"] = torch.as_tensor(executed)
+            td = env.step(td)
+            done = bool(td["next", "done"])
+            td = step_mdp(td)
+            if done:
+                td = env.reset()
+                teacher.reset()
+    finally:
+        env.close()
+    return torch.stack(rows)
+
+
+def collect_demonstrations(make_env, params: WarmStartParams, keys: list, frames: int, seed: int, workers: int = 2,
+                           student=None) -> TensorDict:
+    """``frames`` observations (the entries ``keys``, e.g. the actor's ``in_keys``) with the teacher's action
+    under ``"teacher_action"``, flown by the teacher or by ``student``.
+
+    ``make_env`` builds the training env (a picklable ``EnvFactory``, transforms included); ``workers``
+    processes collect a share each (spawned: TorchRL forbids fork after import).
+    """
+    workers = max(1, min(workers, frames))
+    shares = [frames // workers + (i < frames % workers) for i in range(workers)]
+    seeds = [seed * 1000 + i for i in range(workers)]
+    if workers == 1:
+        return _collect(make_env, params, keys, shares[0], seeds[0], student)
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+        parts = list(pool.map(_collect, [make_env] * workers, [params] * workers, [keys] * workers, shares, seeds,
+                              [student] * workers))
+    return torch.cat(parts)
+
+
+def dagger(make_env, actor, params: WarmStartParams, distribution: str, seed: int, workers: int = 2,
+           progress=None) -> list[dict]:
+    """DAgger (Ross et al. 2011): round 0 the teacher flies, later rounds the student flies; every round's
+    frames are labelled by the teacher, aggregated, and the actor is refitted on all of them.
+
+    Returns one summary per round: frames so far and the final fit loss.
+    """
+    per_round = [params.frames // params.rounds + (r < params.frames % params.rounds) for r in range(params.rounds)]
+    keys = list(actor.in_keys)
+    data, rounds = None, []
+    for r, frames in enumerate(per_round):
+        student = None if r == 0 else copy.deepcopy(actor).eval()
+        new = collect_demonstrations(make_env, params, keys, frames, seed * 100 + r, workers, student)
+        data = new if data is None else torch.cat([data, new])
+        losses = fit_actor(actor, data, params, distribution)
+        rounds.append({"round": r, "frames": int(data.shape[0]), "flown_by": "teacher" if r == 0 else "student",
+                       "mse": losses[-1]})
+        if progress is not None:
+            progress(rounds[-1])
+    return rounds
+
+
+def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: str, progress=None) -> list[float]:
+    """Regress the actor's mean on the teacher's actions (MSE in the distribution's own space: pre-tanh for
+    TanhNormal, so saturated commands stay reachable); returns the loss of each epoch.
+
+    Only the parameters that produce ``loc`` train (the std is the schedule's or its own parameter).
+    """
+    from ..models.policy import gaussian_head
+
+    module = actor.module[0]  # the TensorDictModule (or Sequential, with an encoder) writing loc and scale
+    head = gaussian_head(actor)
+    trainable = [p for n, p in module.named_parameters() if not n.endswith("log_std")]
+    opt = torch.optim.Adam(trainable, lr=params.lr)
+    target = demos[TEACHER_KEY]
+    if distribution == "tanh_normal":
+        target = torch.atanh(target.clamp(-0.97, 0.97))
+    n = demos.shape[0]
+    losses = []
+    head.train()
+    for epoch in range(params.epochs):
+        total, count = 0.0, 0
+        for idx in torch.randperm(n).split(params.minibatch_size):
+            loc = module(demos[idx].clone())["loc"]
+            loss = torch.nn.functional.mse_loss(loc, target[idx])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            total, count = total + float(loss) * len(idx), count + len(idx)
+        losses.append(total / max(count, 1))
+        if progress is not None:
+            progress(epoch, losses[-1])
+    return losses
