@@ -12,10 +12,10 @@ defaults:
 
 seed: 0
 out: null
-train_scans: 3000
-val_scans: 600
+train_scans: 4000
+val_scans: 1000
 every: 2                     # record every k-th env step (20 Hz control: 10 scans/s of flight)
-max_episode_steps: 300       # 15 s of flight, then a new episode (and a new random track)
+max_episode_steps: 120       # 6 s of flight, then a new episode (a new random track and rival start)
 speed_range: [4.0, 12.0]     # m/s, the planner's speed drawn per episode
 action_noise: 0.05           # per-step Gaussian noise on the normalised action (+ a per-episode bias)
 # the rival's start offset, drawn per episode (m, start-yaw frame: x ahead, y left, z up), so the scans

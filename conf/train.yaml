@@ -1,5 +1,14 @@
-# uav-train: PPO on the gate race. `uav-train experiment=quick` for a minutes-long run,
-# `experiment=paper` for the seed paper's hyperparameters; overrides: key=value, -m for sweeps.
+# uav-train: PPO-PointNet on the gate race, the recipe tuned to race (`make run`).
+# `experiment=quick` for a minutes-long run, `experiment=paper` for the seed paper's hyperparameters;
+# overrides: key=value, -m for sweeps. The recipe (why each choice: README "Training"):
+# - observation: state + the features of the pretrained PointNet after denoise + segmentation, computed
+#   once per frame in the env (transforms=full, model=pointnet, model.encoder.freeze=true);
+# - imitation warm start: DAgger from the baseline planner flown faster (15 m/s, 10 m/s^2), 30k frames,
+#   then 2 critic-only batches, then PPO with a small exploration std (0.1 -> 0.05): at racing speed
+#   the gates leave +-0.65 m, and an std of 0.15 already makes the planner itself hit them;
+# - training episodes: the goal's randomisation (start +-0.5 m / +-10 deg, gates +-0.3 m, rival on),
+#   half of them spawned mid-track (env.spawn=mixed), 40 s long; the periodic evaluation flies from the
+#   start with the full 300 s timer.
 defaults:
   - train_schema
   - env: race
@@ -7,8 +16,8 @@ defaults:
   - lidar: vlp16_front
   - rival: spline
   - reward: progress
-  - transforms: none
-  - model: mlp
+  - transforms: full
+  - model: pointnet
   - algo: ppo
   - collector: multi_sync
   - logger: default
@@ -19,10 +28,27 @@ seed: 0
 device: auto
 resume: null
 
+env:
+  spawn: mixed
+  time_limit_s: 40.0
+  start_jitter: {position_m: 0.5, yaw_deg: 10.0}
+  gate_jitter: {position_m: 0.3, yaw_deg: 0.0}
+model:
+  std: {init: 0.1, step: 0.025, every_frames: 100000, floor: 0.05, learned: false}
+algo:
+  minibatch_size: 512
+  epochs: 10
+  critic_loss: l2
+  warm_start: {frames: 30000}
+collector:
+  total_frames: 300000
+  frames_per_batch: 4096
+
 train:
-  eval_every_frames: 100000
+  eval_every_frames: 40960
   eval_episodes: 10
-  checkpoint_every_frames: 100000
+  eval_env: {spawn: start, time_limit_s: 300.0}
+  checkpoint_every_frames: 40960
   plot_every_batches: 5
   select: best_eval          # best.pt = the checkpoint with the best periodic deterministic evaluation
   record_every_episodes: 0   # K > 0: every K-th training episode of each env -> <run>/episodes/ep_<n>.mcap

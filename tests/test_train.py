@@ -13,8 +13,10 @@ from uav_torchrl.algo.checkpoint import load_actor, load_checkpoint
 
 DATA = Path(__file__).parent / "data"
 EASY = [  # a 2-gate straight track, state-only, one process, short episodes
-    f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "collector=sync", "model=mlp",
+    f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "collector=sync", "model=mlp", "transforms=none",
     "env.time_limit_s=12", "env.max_distance=15", "logger.tensorboard=false", "train.eval_episodes=2",
+    "env.spawn=start", "env.start_jitter.position_m=0", "env.start_jitter.yaw_deg=0", "env.gate_jitter.position_m=0",
+    "algo.warm_start.frames=0", "train.eval_env=null",
 ]
 
 

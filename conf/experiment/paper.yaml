@@ -10,7 +10,11 @@
 # - no minibatch size is given: 40 epochs of full-batch steps would be 40 updates per batch; we use
 #   minibatches of 4,000 (3 per epoch, 120 updates per batch);
 # - advantages: GAE with lambda 0.95 (the paper names no estimator); no entropy bonus; no LR annealing;
-# - reward: the paper's terms (progress, gate potential, crash/lost termination); gate-pass bonus off.
+# - reward: the paper's terms (progress, gate potential, crash/lost termination); gate-pass bonus off;
+# - from scratch: no imitation warm start, every episode from the start line, the 300 s timer.
+env:
+  spawn: start
+  time_limit_s: 300.0
 algo:
   lr: 0.0001
   clip_epsilon: 0.2
@@ -19,6 +23,8 @@ algo:
   gamma: 0.99
   lmbda: 0.95
   entropy_coeff: 0.0
+  critic_loss: smooth_l1
+  warm_start: {frames: 0}
 collector:
   frames_per_batch: 12000
 model:

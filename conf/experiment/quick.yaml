@@ -6,6 +6,7 @@ collector:
 algo:
   epochs: 4
   minibatch_size: 512
+  warm_start: {frames: 6000, rounds: 2, epochs: 15}
 train:
   eval_every_frames: 20480
   eval_episodes: 2

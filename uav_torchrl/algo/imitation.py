@@ -134,7 +134,7 @@ def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: s
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            total, count = total + float(loss) * len(idx), count + len(idx)
+            total, count = total + float(loss.detach()) * len(idx), count + len(idx)
         losses.append(total / max(count, 1))
         if progress is not None:
             progress(epoch, losses[-1])

@@ -53,10 +53,10 @@ class DatasetConfig(TaskConfig):
     """``uav-dataset``: fly the perturbed baseline and record scans (``uav_torchrl/data/``)."""
 
     out: Optional[str] = None  # dataset directory; null = <run>/dataset
-    train_scans: int = 3000
-    val_scans: int = 600
+    train_scans: int = 4000
+    val_scans: int = 1000
     every: int = 2  # record every k-th env step
-    max_episode_steps: int = 300
+    max_episode_steps: int = 120
     speed_range: list = field(default_factory=lambda: [4.0, 12.0])  # m/s, planner speed drawn per episode
     action_noise: float = 0.05  # std of the per-step action noise (normalised actions)
     # per-episode rival start offset [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]] (m, start-yaw frame); null: rival.start_offset

@@ -14,9 +14,9 @@ The net is ``transforms.pointnet.PointSegNet``: a plain PointNet encoder plus, b
 features (``moments``; without them far gates and drones were much worse, at half the CPU cost).
 Loss: cross-entropy weighted by ``freq ** -class_weight_power``; Adam with a one-cycle schedule; yaw
 and roll/pitch augmentation. Metrics are IoUs over the valid downsampled points of ALL held-out scans
-pooled (not a per-scan mean). The shipped ``transforms/weights`` came from
-``train_segmentation(data, out, {}, seed=0)`` (these DEFAULTS) on a ``record_dataset`` dataset of
-4,000 train / 1,000 val scans (seed 7, random tracks, rival on, start jitter 1 m / 10 deg, 768 rays).
+pooled (not a per-scan mean). The shipped ``transforms/weights`` came from these DEFAULTS:
+``uav-dataset seed=7 out=DATA`` (conf/dataset.yaml: 4,000 train / 1,000 val scans, 768 rays, random tracks,
+the rival started 1-12 m ahead per episode) then ``uav-pretrain task=segment data=DATA`` (seed 0).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from transforms.segmentation import CLASSES, SEGMENT_FILE
 __all__ = ["DEFAULTS", "train_segmentation", "prepare_split", "confusion", "iou_from_confusion", "ground_removal_iou"]
 
 DEFAULTS = {
-    "epochs": 8,
+    "epochs": 12,
     "lr": 2e-3,
     "batch_size": 32,
     "num_points": 512,
