@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 TORCH_VERSION ?= 2.13.0
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-all bench clean
+.PHONY: setup run eval baseline test test-all bench clean
 
 setup: $(STAMP)
 
@@ -17,7 +17,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev,logging]"
 	touch $(STAMP)
 
-run: setup
+run: setup    # trains PPO-PointNet with the default recipe (conf/train.yaml) into runs/<date>/<time>-train/
+	$(BIN)/uav-train
+
+eval: setup   # the shipped checkpoint, the race's evaluation: 100 episodes, start and gate jitter, rival on
+	$(BIN)/uav-eval checkpoint=checkpoints/ppo_pointnet_soccer_easy.pt episodes=100 \
+	    env.start_jitter.position_m=0.5 env.start_jitter.yaw_deg=10 env.gate_jitter.position_m=0.3
+
+baseline: setup   # the baseline planner, one evaluated lap
 	$(BIN)/uav-eval checkpoint=baseline episodes=1
 
 test: setup

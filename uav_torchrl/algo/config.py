@@ -29,6 +29,10 @@ class WarmStartParams:
     lr: float = 1e-3
     minibatch_size: int = 256
     critic_batches: int = 2  # PPO batches that train the critic only, so the advantages make sense first
+    # false: the regression sees the state only (the point-cloud features zeroed), so the features' weights
+    # stay at their zero init and PPO learns what the LiDAR adds; true: regress on the features too
+    # (30k frames of 256-d features overfit: the student then crashed in every evaluation)
+    features: bool = False
 
     def __post_init__(self) -> None:
         if self.frames < 0 or self.epochs < 1 or self.minibatch_size < 1 or self.critic_batches < 0 or self.rounds < 1:

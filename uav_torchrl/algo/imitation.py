@@ -112,14 +112,19 @@ def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: s
     """Regress the actor's mean on the teacher's actions (MSE in the distribution's own space: pre-tanh for
     TanhNormal, so saturated commands stay reachable); returns the loss of each epoch.
 
-    Only the parameters that produce ``loc`` train (the std is the schedule's or its own parameter).
+    Only the parameters that produce ``loc`` train (the std is the schedule's or its own parameter). Unless
+    ``params.features``, the point-cloud features are zeroed for the regression (see ``WarmStartParams``).
     """
+    from ..models.encoder import FEATURES_KEY
     from ..models.policy import gaussian_head
 
     module = actor.module[0]  # the TensorDictModule (or Sequential, with an encoder) writing loc and scale
     head = gaussian_head(actor)
     trainable = [p for n, p in module.named_parameters() if not n.endswith("log_std")]
     opt = torch.optim.Adam(trainable, lr=params.lr)
+    if not params.features and FEATURES_KEY in demos.keys(True):
+        demos = demos.clone()
+        demos[FEATURES_KEY] = torch.zeros_like(demos[FEATURES_KEY])
     target = demos[TEACHER_KEY]
     if distribution == "tanh_normal":
         target = torch.atanh(target.clamp(-0.97, 0.97))

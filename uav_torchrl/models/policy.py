@@ -80,12 +80,20 @@ def mlp(in_dim: int, hidden: list, out_dim: int) -> nn.Sequential:
 
 
 class Head(nn.Module):
-    """Scaled state (+ features) -> MLP. ``forward(state, [features])`` -> (..., out_dim)."""
+    """Scaled state (+ features) -> MLP. ``forward(state, [features])`` -> (..., out_dim).
+
+    The first layer's weights on the features start at zero: a fresh head is a function of the state
+    alone, and the features' influence grows only where the gradient asks for it (after an imitation
+    warm start on the state, PPO learns what the point cloud adds, e.g. the rival).
+    """
 
     def __init__(self, state_dim: int, feature_dim: int, hidden: list, out_dim: int):
         super().__init__()
         self.register_buffer("scale", state_scale(state_dim))
         self.net = mlp(state_dim + feature_dim, hidden, out_dim)
+        if feature_dim:
+            with torch.no_grad():
+                self.net[0].weight[:, state_dim:].zero_()
 
     def forward(self, state: torch.Tensor, *features: torch.Tensor) -> torch.Tensor:
         return self.net(torch.cat([state / self.scale, *features], dim=-1))
