@@ -1,5 +1,7 @@
 """The rival: its planned path respects its limits, it flies a lap, and replay equals live simulation."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -65,3 +67,17 @@ def test_jitter_switches_the_rival_to_live_and_replay_mode_refuses_it():
         from uav_torchrl.envs.gate_race import GateRaceEnv
 
         GateRaceEnv(env={"gate_jitter": {"position_m": 0.3}}, rival={"mode": "replay"})
+
+
+def test_rival_reference_lap_on_the_episodes_jittered_track():
+    """The rival's lap "in the same episode" when the agent's lap ends the episode first."""
+    from uav_torchrl.envs.gate_race import GateRaceEnv
+
+    env = GateRaceEnv(track="soccer_easy", rival={"enabled": True}, env={"gate_jitter": {"position_m": 0.3}})
+    env.reset(seed=3)
+    lap = env.rival_reference_lap()
+    assert 14.0 < lap < 18.5, lap  # the planner at 10 m/s on the ~128 m lap (README: 15.96 s for the agent's start)
+    assert env.rival_reference_lap() == lap  # cached per track
+    off = GateRaceEnv(track="soccer_easy", rival={"enabled": False})
+    off.reset(seed=0)
+    assert math.isnan(off.rival_reference_lap())

@@ -36,7 +36,7 @@ class EpisodeResult:
     lost: bool
     truncated: bool
     lap_time_s: float  # first lap, NaN when no lap was completed
-    rival_lap_time_s: float  # the rival's first lap in the same episode, NaN if none
+    rival_lap_time_s: float  # the rival's first lap in the same episode (flown alone on its track if the episode ended first), NaN if none
     path: np.ndarray = field(repr=False)
     rival_path: np.ndarray = field(repr=False)
     track: Track = field(repr=False, default=None)
@@ -82,7 +82,7 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
         lost=bool(info["lost"]),
         truncated=bool(truncated),
         lap_time_s=float(lap_time),
-        rival_lap_time_s=float(info.get("rival_lap_time_s", math.nan)),
+        rival_lap_time_s=unwrapped.rival_reference_lap(),
         path=np.asarray(path),
         rival_path=np.asarray(rival_path),
         track=unwrapped.track,
@@ -123,7 +123,7 @@ def run_torchrl_episode(env, actor, seed: int, on_step: Callable[[], None] | Non
         lost=bool(last["race", "lost"]),
         truncated=bool(last["truncated"]),
         lap_time_s=float(laps[0]) if laps.numel() else math.nan,
-        rival_lap_time_s=float(rival_laps[0]) if rival_laps.numel() else math.nan,
+        rival_lap_time_s=float(rival_laps[0]) if rival_laps.numel() else unwrapped.rival_reference_lap(),
         path=race["position"].numpy(),
         rival_path=race["rival_position"].numpy(),
         track=unwrapped.track,

@@ -311,5 +311,17 @@ class GateRaceEnv(gym.Env):
                 info["rival_lap_time_s"] = self.rival_progress.lap_times[0]
         return info
 
+    def rival_reference_lap(self) -> float:
+        """The rival's first lap on this episode's track, flown alone from its start (NaN without a rival,
+        or if it hits a gate). The episode ends at the agent's lap, often before the rival has one; this is
+        its lap "in the same episode" (same jittered gates, same start) for the comparison."""
+        if not self.rival_params.enabled:
+            return math.nan
+        if self.rival_progress.lap_times:
+            return float(self.rival_progress.lap_times[0])
+        p = self.params
+        flight = record_rival_flight(p.world, p.drone, p.controller, self.track, self.rival_params)
+        return float(flight.lap_times[0]) if flight.lap_times else math.nan
+
     def close(self) -> None:
         self.world.close()
