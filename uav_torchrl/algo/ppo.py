@@ -114,6 +114,8 @@ def train(cfg, out_dir: Path) -> dict:
         actor.load_state_dict(state["actor"])
         critic.load_state_dict(state["critic"])
         optimizer.load_state_dict(state["optimizer"])
+        for group in optimizer.param_groups:  # the run's config decides the rate, not the checkpoint
+            group["lr"] = cfg.algo.lr
         frames, batches = state["frames"], state["batches"]
         best = state["extra"].get("best_eval", -math.inf)
     std = cfg.model.std
@@ -147,6 +149,12 @@ def train(cfg, out_dir: Path) -> dict:
             ckpt_dir / name, actor=actor, critic=critic, optimizer=optimizer, frames=frames, batches=batches,
             config=config, eval_summary=eval_summary, extra={"best_eval": best},
         )
+
+    if warm.frames and frames == 0:  # the warm-started policy is a candidate for best.pt like any other
+        ev = evaluate_policy(eval_env, actor, cfg.train.eval_episodes, seed=cfg.seed + 10_000)
+        logger.log(0, {f"eval/{k}": v for k, v in ev.items()})
+        best = eval_score(ev)
+        checkpoint("best.pt", ev)
 
     start, frames_at_start = time.perf_counter(), frames
     summary: dict = {}
