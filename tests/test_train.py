@@ -196,3 +196,18 @@ def test_pointnet_fine_tuned_end_to_end_trains_the_encoder_and_evaluates(tmp_pat
                         text=True, timeout=600)
     assert ev.returncode == 0, ev.stderr[-3000:]
     assert json.loads((tmp_path / "eval" / "eval.json").read_text())["episodes"] == 1
+
+
+def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
+    """algo.warm_start: DAgger before PPO, warm_start.json, an evaluation at frame 0 that can be best.pt."""
+    out = tmp_path / "run"
+    proc = uav_train(*tiny(out, 256, "algo.warm_start.frames=300", "algo.warm_start.rounds=2",
+                           "algo.warm_start.epochs=2", "algo.warm_start.critic_batches=1", "collector.workers=1"),
+                     cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    warm = json.loads((out / "warm_start.json").read_text())
+    assert [r["flown_by"] for r in warm["rounds"]] == ["teacher", "student"] and warm["rounds"][-1]["frames"] == 300
+    first = (out / "metrics.csv").read_text().splitlines()
+    header, row0 = first[0].split(","), first[1].split(",")
+    assert row0[0] == "0" and row0[header.index("eval/gates")] != ""
+    assert (out / "checkpoints" / "best.pt").is_file()
