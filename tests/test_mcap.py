@@ -125,9 +125,13 @@ def test_truncated_file_clear_error_and_partial_recovery(tmp_path):
 
 
 RECORDING_SCRIPT = """
-import sys, time
+import signal, sys, time
 import numpy as np
 from uav_torchrl.logging.mcap_writer import EpisodeRecorder
+# a test run started in the background (`make test &` from a script) hands its children SIGINT ignored:
+# give this process Python's own handlers, as a terminal would
+signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.signal(signal.SIGTERM, signal.SIG_DFL)
 with EpisodeRecorder(sys.argv[1], {"seed": 0}) as rec:
     for i in range(100000):
         rec.log_step(0.05 * (i + 1), [i, 0, 2], [0, 0, 0, 1], [0, 0, 0, 0], {"progress": 1.0}, 0,
