@@ -211,3 +211,15 @@ def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
     header, row0 = first[0].split(","), first[1].split(",")
     assert row0[0] == "0" and row0[header.index("eval/gates")] != ""
     assert (out / "checkpoints" / "best.pt").is_file()
+
+
+def test_shipped_checkpoint_flies_a_lap_from_a_fresh_clone(tmp_path):
+    """checkpoints/ppo_pointnet_soccer_easy.pt with the shipped transform weights: one evaluated lap."""
+    ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_soccer_easy.pt"
+    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "episodes=1",
+                           "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
+    assert ev["lap_time_median_s"] <= 0.8 * ev["baseline_lap_time_median_s"]
