@@ -46,13 +46,13 @@ def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: i
     try:
         while len(rows) < frames:
             label = teacher()
+            obs = td.select(*keys).clone()
             if student is None:
                 action = label
-            else:
+            else:  # on a shallow copy: the student's outputs stay out of the recorded row
                 with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-                    action = student(td.select(*keys).clone())["action"].numpy()
+                    action = student(obs.copy())["action"].numpy()
             executed = np.clip(action + rng.normal(0.0, params.action_noise, 4), -1.0, 1.0).astype(np.float32)
-            obs = td.select(*keys).clone()
             obs[TEACHER_KEY] = torch.as_tensor(label)
             rows.append(obs)
             td["action"] = torch.as_tensor(executed)
@@ -116,10 +116,8 @@ def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: s
     ``params.features``, the point-cloud features are zeroed for the regression (see ``WarmStartParams``).
     """
     from ..models.encoder import FEATURES_KEY
-    from ..models.policy import gaussian_head
 
     module = actor.module[0]  # the TensorDictModule (or Sequential, with an encoder) writing loc and scale
-    head = gaussian_head(actor)
     trainable = [p for n, p in module.named_parameters() if not n.endswith("log_std")]
     opt = torch.optim.Adam(trainable, lr=params.lr)
     if not params.features and FEATURES_KEY in demos.keys(True):
@@ -130,7 +128,7 @@ def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: s
         target = torch.atanh(target.clamp(-0.97, 0.97))
     n = demos.shape[0]
     losses = []
-    head.train()
+    module.train()
     for epoch in range(params.epochs):
         total, count = 0.0, 0
         for idx in torch.randperm(n).split(params.minibatch_size):

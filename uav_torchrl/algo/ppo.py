@@ -150,11 +150,18 @@ def train(cfg, out_dir: Path) -> dict:
             config=config, eval_summary=eval_summary, extra={"best_eval": best},
         )
 
-    if warm.frames and frames == 0:  # the warm-started policy is a candidate for best.pt like any other
+    def evaluate_and_keep_best() -> dict:
+        """The periodic deterministic evaluation; ``best.pt`` follows the best one (``eval_score``)."""
+        nonlocal best
         ev = evaluate_policy(eval_env, actor, cfg.train.eval_episodes, seed=cfg.seed + 10_000)
-        logger.log(0, {f"eval/{k}": v for k, v in ev.items()})
-        best = eval_score(ev)
-        checkpoint("best.pt", ev)
+        score = eval_score(ev)
+        if score > best:
+            best = score
+            checkpoint("best.pt", ev)
+        return {f"eval/{k}": v for k, v in ev.items()}
+
+    if warm.frames and frames == 0:  # the warm-started policy is a candidate for best.pt like any other
+        logger.log(0, evaluate_and_keep_best())
 
     start, frames_at_start = time.perf_counter(), frames
     summary: dict = {}
@@ -201,13 +208,8 @@ def train(cfg, out_dir: Path) -> dict:
             row["std"] = float(gaussian_head(actor).log_std.detach().exp().mean())
             row["fps"] = (frames - frames_at_start) / (time.perf_counter() - start)
             if frames >= next_eval:
-                ev = evaluate_policy(eval_env, actor, cfg.train.eval_episodes, seed=cfg.seed + 10_000)
-                row.update({f"eval/{k}": v for k, v in ev.items()})
+                row.update(evaluate_and_keep_best())
                 next_eval += cfg.train.eval_every_frames
-                score = eval_score(ev)
-                if score > best:
-                    best = score
-                    checkpoint("best.pt", ev)
             logger.log(frames, row)
             bar.update(batch.numel())
             bar.set_postfix(fps=f"{row['fps']:.0f}", ret=f"{row.get('train/return', float('nan')):.1f}",
