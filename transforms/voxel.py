@@ -81,25 +81,27 @@ def voxel_downsample(
         n = pts.shape[1]
         valid, all_valid = valid.new_ones(1, n), True
 
+    # Coordinate-major copy (3, b, n): on CPU, reductions and scatters over contiguous rows of one
+    # coordinate are several times faster than over (n, 3) rows.
+    cols = torch.stack([pts[..., 0], pts[..., 1], pts[..., 2]])
     # Grid coords are floor((p - anchor) / voxel_size), monotone in p, so their bounds come from the
-    # points' bounds: one aminmax pass instead of one over the coords.
-    flat = pts.reshape(b * n, 3)
+    # points' bounds.
     if all_valid:
-        lo_pt, hi_pt = torch.aminmax(pts, dim=1)
+        lo_pt, hi_pt = cols.amin(dim=2).T, cols.amax(dim=2).T
     else:
-        lo_pt = torch.where(valid.unsqueeze(-1), pts, math.inf).amin(dim=1)
-        hi_pt = torch.where(valid.unsqueeze(-1), pts, -math.inf).amax(dim=1)
+        lo_pt = torch.where(valid, cols, math.inf).amin(dim=2).T
+        hi_pt = torch.where(valid, cols, -math.inf).amax(dim=2).T
     if origin is None:  # Open3D: min bound - half a voxel, per cloud
         anchor = torch.where(torch.isfinite(lo_pt), lo_pt, 0.0) - voxel_size * 0.5
-        rel = pts - anchor.unsqueeze(1)
+        rel = cols - anchor.T.unsqueeze(2)
     else:
         anchor = torch.tensor(origin, dtype=dt, device=dev).expand(b, 3)
-        rel = pts - anchor[0]
+        rel = cols - anchor[0].view(3, 1, 1)
     if not all_valid:  # masked-out entries may hold anything: park them in cell 0 (dropped below)
-        rel = torch.where(valid.unsqueeze(-1), rel, 0.0)
+        rel = torch.where(valid, rel, 0.0)
         has = valid.any(dim=1, keepdim=True)
         lo_pt, hi_pt = torch.where(has, lo_pt, anchor), torch.where(has, hi_pt, anchor)
-    fcoords = torch.floor(rel.reshape(b * n, 3) / voxel_size)
+    fcoords = torch.floor(rel.view(3, b * n) / voxel_size)
     fmin = torch.floor((lo_pt - anchor) / voxel_size).amin(dim=0)
     fmax = torch.floor((hi_pt - anchor) / voxel_size).amax(dim=0)
     if not all_valid:
@@ -125,13 +127,13 @@ def voxel_downsample(
     if (b + 1) * cells < 2**52:  # exact in float64: one matrix-vector product
         sv = torch.tensor(strides, dtype=torch.float64, device=dev)
         offset = -float(fmin.double() @ sv)
-        key = torch.addmv(torch.full((b * n,), offset, dtype=torch.float64, device=dev), fcoords.double(), sv)
+        key = torch.addmv(torch.full((b * n,), offset, dtype=torch.float64, device=dev), fcoords.double().T, sv)
         if b > 1:
             key = key.view(b, n) + torch.arange(0, b * cells, cells, dtype=torch.float64, device=dev).unsqueeze(1)
         # int32 keys sort about twice as fast as int64 ones
         key = key.reshape(-1).to(torch.int32 if (b + 1) * cells < 2**31 else torch.long)
     else:
-        key = ((fcoords.long() - cmin) * torch.tensor(strides, device=dev)).sum(dim=1)
+        key = ((fcoords.long() - cmin.unsqueeze(1)) * torch.tensor(strides, device=dev).unsqueeze(1)).sum(dim=0)
         if b > 1:
             key = (key.view(b, n) + torch.arange(0, b * cells, cells, device=dev).unsqueeze(1)).view(-1)
     if not all_valid:
@@ -139,10 +141,12 @@ def voxel_downsample(
     ukey, inv, counts = torch.unique(key, sorted=True, return_inverse=True, return_counts=True)
     ukey = ukey.long()
     counts = counts.to(dt)
-    sums = torch.zeros(ukey.numel(), 3, dtype=dt, device=dev).index_add_(0, inv, flat)
+    # per-voxel sums, scattered coordinate-major: (3, b*n) into (3, V)
+    sums = torch.zeros(3, ukey.numel(), dtype=dt, device=dev)
+    sums.scatter_add_(1, inv.expand(3, -1), cols.view(3, b * n))
     if not all_valid:
-        ukey, counts, sums = ukey[:-1], counts[:-1], sums[:-1]
-    cent = sums / counts.unsqueeze(1)
+        ukey, counts, sums = ukey[:-1], counts[:-1], sums[:, :-1]
+    cent = (sums / counts).T
     v = ukey.numel()
 
     if b == 1:
