@@ -1,0 +1,54 @@
+"""uav-compare: runs written by the trainer's own MetricsLogger, compared on one figure and one table."""
+
+import json
+
+import pytest
+
+from uav_torchrl.cli.compare import main, parse_arm
+from uav_torchrl.logging.metrics import MetricsLogger
+
+
+def _run(path, evals, imitation=None):
+    """A run folder as uav-train writes it: a training row every batch, an evaluation row now and then."""
+    log = MetricsLogger(path, tensorboard=False)
+    for frames, ev in evals:
+        log.log(frames, {"train/gates": 5.0})
+        if ev is not None:
+            completion, gates, lap = ev
+            log.log(frames, {"eval/completion_rate": completion, "eval/gates": gates, "eval/lap_time_s": lap,
+                             "train/gates": 5.0})
+    if imitation is not None:
+        (path / "warm_start.json").write_text(json.dumps({"rounds": [{"frames": imitation // 2},
+                                                                     {"frames": imitation}]}))
+    return path
+
+
+def test_compare_shifts_imitated_runs_by_their_frames_and_tables_the_evaluation(tmp_path, capsys):
+    a = _run(tmp_path / "a", [(0, (1.0, 12.0, 11.0)), (4096, None), (8192, (1.0, 12.0, 10.0))], imitation=30000)
+    b = _run(tmp_path / "b", [(0, (0.0, 0.0, float("nan"))), (8192, (0.5, 7.0, 14.0))])
+    (tmp_path / "eval").mkdir()
+    (tmp_path / "eval" / "eval.json").write_text(json.dumps({
+        "episodes": 20, "completion_rate": 0.95, "collisions_by_cause": {"gate": 1, "drone": 0, "ground": 0},
+        "lap_time_median_s": 10.0, "baseline_lap_time_median_s": 16.0, "lap_time_ratio_to_baseline": 0.625}))
+    fig, table = tmp_path / "cmp.png", tmp_path / "cmp.md"
+    assert main([f"imitated={a}:{tmp_path / 'eval'}", f"scratch={b}", "--out", str(fig), "--table", str(table)]) == 0
+    text = table.read_text()
+    rows = {line.split("|")[1].strip(): line for line in text.splitlines()[2:]}
+    # the imitated run's budget counts its 30k imitation frames; best.pt's rule picks the faster full lap
+    assert "| 38,192 | 100% @ 38,192 | 20 | 95% | 5% | 0% | 0% | 10.00 | 16.00 | 0.62x |" in rows["imitated"]
+    assert "| 8,192 | 50% @ 8,192 | - |" in rows["scratch"]
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "imitated" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("arm", ["no-label", "=dir", "label="])
+def test_parse_arm_refuses_what_is_not_label_equals_run(arm):
+    with pytest.raises(ValueError, match="LABEL=RUN_DIR"):
+        parse_arm(arm)
+
+
+def test_missing_run_folder_is_named(tmp_path, capsys):
+    assert main([f"x={tmp_path / 'nowhere'}", "--out", str(tmp_path / "f.png")]) == 2
+    err = capsys.readouterr().err
+    assert "nowhere" in err and "metrics.csv" in err
+    assert not (tmp_path / "f.png").exists()

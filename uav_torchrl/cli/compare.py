@@ -1,0 +1,49 @@
+"""``uav-compare``: learning curves of several runs on one figure, and their results table.
+
+    uav-compare "full chain=runs/a" "state-only MLP=runs/b:runs/b-eval" --out ablation.png --table ablation.md
+
+Each arm is ``LABEL=RUN_DIR`` or ``LABEL=RUN_DIR:EVAL`` (a ``uav-eval`` folder or its ``eval.json``). It
+reads files only, so it takes plain arguments rather than a Hydra config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..logging.compare import load_arm, plot_comparison, results_table
+
+
+def parse_arm(text: str) -> tuple[str, str, str | None]:
+    """``"LABEL=RUN[:EVAL]"`` -> (label, run, eval or None); a clear error for anything else."""
+    label, sep, rest = text.partition("=")
+    if not sep or not label.strip() or not rest.strip():
+        raise ValueError(f"arm {text!r} is not LABEL=RUN_DIR or LABEL=RUN_DIR:EVAL")
+    run, _, evaluation = rest.partition(":")
+    return label.strip(), run, evaluation or None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="uav-compare", description=__doc__.splitlines()[0])
+    parser.add_argument("arms", nargs="+", help="LABEL=RUN_DIR or LABEL=RUN_DIR:EVAL")
+    parser.add_argument("--out", type=Path, default=Path("comparison.png"), help="figure (PNG)")
+    parser.add_argument("--table", type=Path, default=None, help="also write the Markdown table here")
+    parser.add_argument("--title", default="", help="figure title")
+    args = parser.parse_args(argv)
+    try:
+        arms = [load_arm(*parse_arm(a)) for a in args.arms]
+    except (ValueError, FileNotFoundError) as err:
+        print(f"uav-compare: {err}", file=sys.stderr)
+        return 2
+    table = results_table(arms)
+    print(table)
+    if args.table is not None:
+        args.table.parent.mkdir(parents=True, exist_ok=True)
+        args.table.write_text(table)
+    print(f"figure: {plot_comparison(arms, args.out, args.title)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

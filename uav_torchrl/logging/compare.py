@@ -1,0 +1,142 @@
+"""Side by side comparison of training runs: their learning curves on one figure and a results table.
+
+A run is a ``uav-train`` folder (``metrics.csv``, and ``warm_start.json`` when it imitated first); its
+evaluation is a ``uav-eval`` ``eval.json``. Frames on the x axis are all the env frames a run used,
+imitation included, so arms with and without a warm start are compared at the same budget.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .files import atomic_write_bytes  # noqa: E402
+
+__all__ = ["Arm", "load_arm", "plot_comparison", "results_table"]
+
+
+@dataclass
+class Arm:
+    """One arm of a comparison: its label, the periodic-evaluation rows of its run, and its evaluation.
+
+    ``rows`` are the ``metrics.csv`` rows that hold an evaluation, with ``frames`` shifted by the run's
+    imitation frames (``imitation_frames``); ``evaluation`` is the parsed ``eval.json`` or ``None``.
+    """
+
+    label: str
+    run_dir: Path
+    rows: list[dict]
+    imitation_frames: int
+    evaluation: dict | None
+
+
+def _float(v: str) -> float:
+    return float(v) if v not in ("", None) else math.nan
+
+
+def load_arm(label: str, run_dir: str | Path, eval_json: str | Path | None = None) -> Arm:
+    """Read a run folder (and optionally its ``eval.json``); a clear error names what is missing."""
+    run_dir = Path(run_dir)
+    metrics = run_dir / "metrics.csv"
+    if not metrics.is_file():
+        raise FileNotFoundError(f"arm {label!r}: {metrics} does not exist (expected a uav-train run folder)")
+    imitation = 0
+    warm = run_dir / "warm_start.json"
+    if warm.is_file():
+        rounds = json.loads(warm.read_text()).get("rounds", [])
+        imitation = int(rounds[-1]["frames"]) if rounds else 0
+    with metrics.open() as f:
+        rows = [{k: _float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+    rows = [dict(r, frames=r["frames"] + imitation) for r in rows if math.isfinite(r.get("eval/completion_rate", math.nan))]
+    evaluation = None
+    if eval_json is not None:
+        eval_json = Path(eval_json)
+        if eval_json.is_dir():
+            eval_json = eval_json / "eval.json"
+        if not eval_json.is_file():
+            raise FileNotFoundError(f"arm {label!r}: {eval_json} does not exist (expected a uav-eval eval.json)")
+        evaluation = json.loads(eval_json.read_text())
+    return Arm(label, run_dir, rows, imitation, evaluation)
+
+
+def plot_comparison(arms: list[Arm], out: str | Path, title: str = "") -> Path:
+    """Save a PNG: lap completion, gates per episode and median lap time of each arm's periodic evaluation
+    vs env frames."""
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.2), dpi=110)
+    for arm in arms:
+        x = [r["frames"] for r in arm.rows]
+        line = axes[0].plot(x, [r["eval/completion_rate"] for r in arm.rows], "o-", ms=3, label=arm.label)[0]
+        axes[1].plot(x, [r["eval/gates"] for r in arm.rows], "o-", ms=3, color=line.get_color(), label=arm.label)
+        axes[2].plot(x, [r.get("eval/lap_time_s", math.nan) for r in arm.rows], "o-", ms=3, color=line.get_color())
+        if arm.imitation_frames:
+            for ax in axes:
+                ax.axvline(arm.imitation_frames, color=line.get_color(), lw=0.6, ls=":")
+    axes[0].set_ylim(-0.05, 1.05)
+    axes[0].set_ylabel("lap completion (deterministic evaluation)")
+    axes[1].set_ylim(-0.3, 12.5)
+    axes[1].set_ylabel("gates passed per episode (evaluation)")
+    axes[2].set_ylabel("median lap time of the completed laps (s)")
+    for ax in axes:
+        ax.set_xlabel("env frames (imitation + PPO; dotted: end of imitation)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="lower right")
+    fig.suptitle(title)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write_bytes(out, buf.getvalue())
+
+
+def _cell(v, fmt: str = "{:.2f}") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return fmt.format(v)
+
+
+def _score(row: dict) -> float:
+    """The ``best.pt`` rule (``algo.ppo.eval_score``) on a metrics row."""
+    from ..algo.ppo import eval_score  # noqa: PLC0415 - the one definition of the rule; imports torchrl
+
+    return eval_score({"completion_rate": row["eval/completion_rate"], "gates": row["eval/gates"],
+                       "lap_time_s": row.get("eval/lap_time_s", math.nan)})
+
+
+def results_table(arms: list[Arm]) -> str:
+    """A Markdown table: budget, best periodic evaluation and, where given, the final evaluation's race metrics."""
+    head = ("| arm | env frames | best periodic eval (completion @ frames, the best.pt rule) | eval episodes | laps | "
+            "gate hits | rival hits | ground hits | median lap (s) | rival lap (s) | ratio |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for arm in arms:
+        frames = int(max((r["frames"] for r in arm.rows), default=arm.imitation_frames))
+        best = max(arm.rows, key=_score, default=None)
+        best_cell = "-" if best is None else f"{best['eval/completion_rate']:.0%} @ {int(best['frames']):,}"
+        e = arm.evaluation or {}
+        n = e.get("episodes")
+        causes = e.get("collisions_by_cause", {})
+
+        def rate(count):
+            return "-" if n is None or count is None else f"{count / n:.0%}"
+
+        lines.append("| " + " | ".join([
+            arm.label,
+            f"{frames:,}",
+            best_cell,
+            _cell(n, "{}"),
+            "-" if n is None else f"{e['completion_rate']:.0%}",
+            rate(causes.get("gate")),
+            rate(causes.get("drone")),
+            rate(causes.get("ground")),
+            _cell(e.get("lap_time_median_s")),
+            _cell(e.get("baseline_lap_time_median_s")),
+            _cell(e.get("lap_time_ratio_to_baseline"), "{:.2f}x"),
+        ]) + " |")
+    return "\n".join(lines) + "\n"
