@@ -68,3 +68,26 @@ def test_config_files_equal_the_code_defaults():
     assert load_group("lidar/vlp16_front.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(LidarParams())))
     assert load_group("rival/spline.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(RivalParams())))
     assert load_group("reward/progress.yaml") == to_dict(RewardParams())
+
+
+def test_every_experiment_preset_composes_into_a_valid_training_config():
+    """Each conf/experiment/*.yaml validates against the schema; the presets set what they say they set."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from uav_torchrl.cli.app import CONFIG_PATH
+    from uav_torchrl.cli.schema import validate
+    from uav_torchrl.cli.train_schema import TrainConfig, register
+
+    register()
+    presets = sorted(p.stem for p in (Path(CONFIG_PATH) / "experiment").glob("*.yaml"))
+    assert {"paper", "quick", "random_tracks"} <= set(presets)
+    GlobalHydra.instance().clear()
+    configs = {}
+    with initialize_config_dir(config_dir=CONFIG_PATH, version_base=None):
+        for name in presets:
+            configs[name] = validate(compose("train", overrides=[f"experiment={name}"]), TrainConfig)
+    assert configs["paper"].algo.warm_start.frames == 0 and configs["paper"].algo.epochs == 40
+    curriculum = configs["random_tracks"]
+    assert curriculum.track["name"] == "random" and curriculum.track["generator"]["per_episode"]
+    assert curriculum.algo.warm_start.frames > 0  # the default recipe, on procedural tracks
