@@ -53,6 +53,21 @@ def test_encoder_permutation_invariant_and_empty_cloud_gives_zeros():
     assert PointNetEncoder(widths=(8, 4))(pts)[0].shape == (4, 4)  # mask=None: all valid
 
 
+@pytest.mark.parametrize("batch", [(1,), (5,), (2, 3), (0,)])
+def test_global_features_on_the_valid_points_only_equal_the_full_pass(batch):
+    enc = load_pointnet_encoder()  # no T-Net: each point's features depend on that point alone
+    pts, mask = torch.randn(*batch, 512, 3) * 5, torch.rand(*batch, 512) < 0.2
+    pts[~mask] = float("nan")  # invalid entries may hold anything
+    if mask.numel() and mask.shape[0] > 1:
+        mask.view(-1, 512)[1] = False  # a cloud without a kept point gives zeros
+    with torch.no_grad():
+        full, compact = enc(pts, mask)[0], enc.global_features(pts, mask)
+    assert compact.shape == (*batch, 256)
+    torch.testing.assert_close(compact, full, rtol=1e-5, atol=1e-6)
+    tnet = PointNetEncoder(tnet=True).eval()  # the T-Net mixes points: the full pass, same answer
+    torch.testing.assert_close(tnet.global_features(pts, mask), tnet(pts, mask)[0])
+
+
 def test_encoder_bad_input_raises():
     enc = PointNetEncoder()
     with pytest.raises(ValueError, match=r"\(\.\.\., N, 3\)"):

@@ -57,7 +57,7 @@ class PointNetFeatures(CloudTransform):
         points = self._get(tensordict, self.in_keys[0])
         mask = self._get(tensordict, self.in_keys[1])
         with torch.no_grad():
-            features, _ = self.encoder(points, mask)
+            features = self.encoder.global_features(points, mask)
         tensordict.set(self.out_keys[0], features)
         return tensordict
 

@@ -132,7 +132,31 @@ class PointNetEncoder(nn.Module):
         local, last = self.point_features(pts, msk)
         glob = masked_max_pool(last, msk)
         local = torch.where(msk.unsqueeze(-1), local, 0.0)
-        return glob.reshape(*batch, -1), local.reshape(*batch, n, -1)
+        return glob.reshape(*batch, self.out_dim), local.reshape(*batch, n, self.local_dim)
+
+    def global_features(self, points: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """``forward(points, mask)[0]``, the (..., F) global feature, computed on the valid points only.
+
+        Without a T-Net each point's features depend on that point alone, so the encoder runs on the
+        valid points gathered from all clouds and their max is taken per cloud: when a mask keeps a
+        fraction of the points (a segmentation keep-mask), the cost drops by that fraction.
+        """
+        if self.tnet is not None:  # the T-Net mixes the points of a cloud: the full pass
+            return self.forward(points, mask)[0]
+        if points.ndim < 2 or points.shape[-1] != self.in_dim:
+            raise ValueError(f"points must have shape (..., N, {self.in_dim}), got {tuple(points.shape)}")
+        mask = _check_mask(points, mask)
+        batch, n = points.shape[:-2], points.shape[-2]
+        b = math.prod(batch)
+        flat_mask = mask.reshape(b * n)
+        last = self.mlp(points.reshape(b * n, self.in_dim)[flat_mask])[-1]  # (K, F), >= 0 (ReLU)
+        if b == 1:
+            glob = last.amax(dim=0, keepdim=True) if last.shape[0] else last.new_zeros(1, self.out_dim)
+        else:
+            cloud = torch.arange(b, device=points.device).repeat_interleave(n)[flat_mask]
+            index = cloud.unsqueeze(1).expand(-1, self.out_dim)
+            glob = last.new_zeros(b, self.out_dim).scatter_reduce_(0, index, last, "amax")
+        return glob.reshape(*batch, self.out_dim)
 
 
 def _check_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
