@@ -52,3 +52,13 @@ def test_missing_run_folder_is_named(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "nowhere" in err and "metrics.csv" in err
     assert not (tmp_path / "f.png").exists()
+
+
+def test_max_frames_reads_a_longer_run_at_the_budget_of_the_others(tmp_path, capsys):
+    long = _run(tmp_path / "long", [(0, (1.0, 12.0, 11.0)), (8192, (0.0, 3.0, float("nan"))),
+                                    (16384, (1.0, 12.0, 9.0))], imitation=1000)
+    assert main([f"long={long}", "--out", str(tmp_path / "f.png"), "--max-frames", "9192"]) == 0
+    row = capsys.readouterr().out.splitlines()[2]
+    assert "| 9,192 | 100% @ 1,000 |" in row  # the 16,384-frame evaluation is past the budget
+    assert main([f"long={long}", "--out", str(tmp_path / "f.png"), "--max-frames", "0"]) == 2
+    assert "--max-frames must be a positive" in capsys.readouterr().err

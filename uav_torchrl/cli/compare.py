@@ -30,9 +30,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("comparison.png"), help="figure (PNG)")
     parser.add_argument("--table", type=Path, default=None, help="also write the Markdown table here")
     parser.add_argument("--title", default="", help="figure title")
+    parser.add_argument("--max-frames", type=int, default=None,
+                        help="read every run up to this many env frames (imitation included): one budget for all")
     args = parser.parse_args(argv)
     try:
-        arms = [load_arm(*parse_arm(a)) for a in args.arms]
+        if args.max_frames is not None and args.max_frames <= 0:
+            raise ValueError(f"--max-frames must be a positive number of env frames, got {args.max_frames}")
+        arms = [load_arm(*parse_arm(a), max_frames=args.max_frames) for a in args.arms]
     except (ValueError, FileNotFoundError) as err:
         print(f"uav-compare: {err}", file=sys.stderr)
         return 2

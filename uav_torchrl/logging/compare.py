@@ -43,8 +43,13 @@ def _float(v: str) -> float:
     return float(v) if v not in ("", None) else math.nan
 
 
-def load_arm(label: str, run_dir: str | Path, eval_json: str | Path | None = None) -> Arm:
-    """Read a run folder (and optionally its ``eval.json``); a clear error names what is missing."""
+def load_arm(label: str, run_dir: str | Path, eval_json: str | Path | None = None,
+             max_frames: int | None = None) -> Arm:
+    """Read a run folder (and optionally its ``eval.json``); a clear error names what is missing.
+
+    ``max_frames`` keeps the evaluations up to that many env frames (imitation included): a longer run
+    read at the budget of the others.
+    """
     run_dir = Path(run_dir)
     metrics = run_dir / "metrics.csv"
     if not metrics.is_file():
@@ -57,6 +62,8 @@ def load_arm(label: str, run_dir: str | Path, eval_json: str | Path | None = Non
     with metrics.open() as f:
         rows = [{k: _float(v) for k, v in r.items()} for r in csv.DictReader(f)]
     rows = [dict(r, frames=r["frames"] + imitation) for r in rows if math.isfinite(r.get("eval/completion_rate", math.nan))]
+    if max_frames is not None:
+        rows = [r for r in rows if r["frames"] <= max_frames]
     evaluation = None
     if eval_json is not None:
         eval_json = Path(eval_json)
