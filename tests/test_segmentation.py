@@ -68,6 +68,17 @@ def test_global_features_on_the_valid_points_only_equal_the_full_pass(batch):
     torch.testing.assert_close(tnet.global_features(pts, mask), tnet(pts, mask)[0])
 
 
+def test_one_cloud_is_labelled_on_its_valid_points_like_a_batch():
+    model = PointSegmentation.pretrained().model
+    g = torch.Generator().manual_seed(0)
+    pts, mask = torch.randn(2, 512, 3, generator=g) * 6, torch.rand(2, 512, generator=g) < 0.4
+    alone = segment_points(pts[:1], mask[:1], model, return_features=True)
+    batched = segment_points(pts, mask, model, return_features=True)
+    assert torch.equal(alone[0], batched[0][:1]) and torch.equal(alone[1], batched[1][:1])
+    torch.testing.assert_close(alone[2], batched[2][:1])
+    assert not alone[0][~mask[:1]].any()  # invalid points keep label 0
+
+
 def test_encoder_bad_input_raises():
     enc = PointNetEncoder()
     with pytest.raises(ValueError, match=r"\(\.\.\., N, 3\)"):

@@ -25,6 +25,7 @@ from torch import nn
 from torchrl.data import Composite
 
 from ._base import CloudTransform, cloud_batch_shape, unbounded_spec
+from ._compact import valid_subset
 from ._checks import check_cloud, check_int_at_least, check_keys, check_non_negative, check_positive
 
 __all__ = ["ScoreDenoise", "ScoreDenoiseNet", "score_denoise", "knn_graph", "WEIGHTS_PATH"]
@@ -52,7 +53,9 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
         return torch.where(torch.isinf(dist), ar, idx)
     w, h = int(window), int(window) // 2
     az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
-    order = az.argsort(dim=1)
+    # stable: rays of one LiDAR column share an azimuth, and a stable order makes the window the same
+    # whether or not the invalid points are in the array (see valid_subset)
+    order = az.argsort(dim=1, stable=True)
     ps = points.transpose(1, 2).gather(2, order.unsqueeze(1).expand(-1, dim, -1))  # (b, dim, m), contiguous
     ms = mask.gather(1, order)
     pad = torch.cat([ps.new_zeros(b, dim, h), ps, ps.new_zeros(b, dim, w - h)], 2)
@@ -174,8 +177,14 @@ def score_denoise(points: torch.Tensor, mask: torch.Tensor | None, model: ScoreD
     msk = mask.reshape(-1, m)
     param = next(model.parameters())
     clean = torch.where(msk.unsqueeze(-1), pts, torch.zeros((), dtype=pts.dtype, device=pts.device))
+    # one cloud (an env step): run on its valid points only; the k-NN window keeps its minimum size
+    subset = valid_subset(msk, model.window + 2 if model.window > 0 else 0) if msk.shape[0] == 1 else None
     with torch.no_grad():
-        out = model(clean.to(param.dtype), msk, steps, step_size, decay).to(pts.dtype)
+        if subset is None:
+            out = model(clean.to(param.dtype), msk, steps, step_size, decay).to(pts.dtype)
+        else:
+            out = pts.clone()
+            out[:, subset] = model(clean[:, subset].to(param.dtype), msk[:, subset], steps, step_size, decay).to(pts.dtype)
     if not bool(msk.all()):
         out = torch.where(msk.unsqueeze(-1), out, pts)  # the originals, whatever invalid points held
     return out.reshape(*batch, m, 3)

@@ -12,6 +12,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 
 from ._base import CloudTransform, cloud_batch_shape, mask_spec
 from ._checks import check_cloud, check_keys
+from ._compact import valid_subset
 from .pointnet import WEIGHTS_DIR, PointSegNet, load_weights, masked_max_pool
 
 __all__ = ["PointSegmentation", "segment_points", "load_segmentation_model", "CLASSES"]
@@ -76,14 +77,19 @@ def segment_points(
     pts = points.reshape(b, m, 3).to(param.dtype)
     msk = mask.reshape(b, m)
     lut = _keep_lookup(keep_classes, model.num_classes).to(points.device)
+    subset = valid_subset(msk) if b == 1 else None  # one cloud (an env step): its valid points only
     with torch.no_grad():
-        logits, _, last = model(pts, msk)
-        labels = logits.argmax(dim=-1)
-        labels = torch.where(msk, labels, 0)
+        if subset is None:
+            logits, _, last = model(pts, msk)
+            labels = torch.where(msk, logits.argmax(dim=-1), 0)
+        else:
+            logits, _, last = model(pts[:, subset], msk[:, subset])
+            labels = torch.zeros(1, m, dtype=torch.long, device=points.device)
+            labels[:, subset] = logits.argmax(dim=-1)
         keep = lut[labels] & msk
         out = (labels.reshape(*batch, m), keep.reshape(*batch, m))
         if return_features:
-            feats = masked_max_pool(last, keep)
+            feats = masked_max_pool(last, keep if subset is None else keep[:, subset])
             out = (*out, feats.reshape(*batch, -1).to(points.dtype))
     return out
 

@@ -1,0 +1,24 @@
+"""Computing on the valid points of one cloud only: the per-step case of an env, where a fixed-size,
+masked cloud often holds a quarter fewer valid points than its size (rays that hit nothing)."""
+
+from __future__ import annotations
+
+import torch
+
+
+def valid_subset(mask: torch.Tensor, min_size: int = 0) -> torch.Tensor | None:
+    """Ascending indices (K,) of the entries of ONE cloud's mask (1, M) worth computing on, or ``None``.
+
+    The valid entries, topped up with the first invalid ones to at least ``min_size`` entries (they stay
+    masked; an approximate k-NN window needs a minimum cloud size to run the same search). ``None`` when
+    the subset would be the whole cloud, so the caller runs as before.
+    """
+    m = mask.shape[-1]
+    valid = mask.reshape(m)
+    n_valid = int(valid.sum())
+    if n_valid == m or max(n_valid, min_size) >= m:
+        return None
+    if n_valid >= min_size:
+        return valid.nonzero().squeeze(1)
+    invalid = (~valid).nonzero().squeeze(1)[: min_size - n_valid]
+    return torch.cat([valid.nonzero().squeeze(1), invalid]).sort().values
