@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import io
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +13,29 @@ import torch
 from ..logging.files import atomic_write_bytes
 
 FORMAT = "uav-torchrl-ppo-v1"
+
+
+def shipped_weights_digests() -> dict[str, str]:
+    """SHA-256 (first 16 hex digits) of each file in ``transforms/weights/``, by file name.
+
+    A chain or encoder built with ``pretrained`` reads those files, so a checkpoint records what they
+    held at training time: retrained weights would silently give the policy other features.
+    """
+    from transforms.pointnet import WEIGHTS_DIR
+
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()[:16] for p in sorted(WEIGHTS_DIR.glob("*.pt"))}
+
+
+def weights_mismatches(state: dict) -> list[str]:
+    """One message per shipped weights file that differs from the one the checkpoint was trained with."""
+    recorded = state.get("weights")
+    if not recorded:  # a checkpoint from before the digests were recorded
+        return []
+    now = shipped_weights_digests()
+    return [f"transforms/weights/{name} is {now.get(name, 'missing')}, but this checkpoint was trained with "
+            f"{digest}: the pretrained chain and encoder now compute other features than in training "
+            f"(restore the file from git history or retrain)" for name, digest in recorded.items()
+            if now.get(name) != digest]
 
 
 def save_checkpoint(path: str | Path, *, actor, critic, optimizer, frames: int, batches: int, config: dict,
@@ -26,6 +51,7 @@ def save_checkpoint(path: str | Path, *, actor, critic, optimizer, frames: int, 
         "config": config,
         "eval": eval_summary,
         "extra": extra or {},
+        "weights": shipped_weights_digests(),
         "torch_rng": torch.get_rng_state(),
     }
     buf = io.BytesIO()
@@ -50,6 +76,8 @@ def load_policy(path: str | Path):
     from ..params import build
 
     state = load_checkpoint(path)
+    for message in weights_mismatches(state):
+        warnings.warn(f"{path}: {message}", stacklevel=2)
     config = state["config"]
     scale = next(v for k, v in state["actor"].items() if k.endswith("head.scale"))
     actor, critic = make_actor_critic(int(scale.numel()), build(ModelParams, config["model"], "model"))

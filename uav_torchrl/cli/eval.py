@@ -22,7 +22,7 @@ import torch
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from ..algo.checkpoint import load_policy
+from ..algo.checkpoint import load_checkpoint, load_policy, weights_mismatches
 from ..algo.evaluate import run_episode, run_torchrl_episode, summarize
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
@@ -94,6 +94,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     summary = summarize(results, cfg.checkpoint, cfg.seed, baseline_is_self=is_baseline)
     track = unwrapped.track
     summary["track"] = track.name
+    if not is_baseline:  # the shipped weights the chain read, against those it was trained with
+        summary["weights_mismatch"] = weights_mismatches(load_checkpoint(cfg.checkpoint))
     atomic_write_json(out_dir / "eval.json", summary)
     if cfg.plot:
         lap = summary["lap_time_median_s"]
