@@ -67,7 +67,7 @@ def _scan_grid(valid_fraction: float, seed: int) -> tuple[torch.Tensor, torch.Te
     return pts, torch.rand(1, 512, generator=g) < valid_fraction
 
 
-@pytest.mark.parametrize("valid_fraction", [0.05, 0.6, 1.0])
+@pytest.mark.parametrize("valid_fraction", [0.0, 0.05, 0.6, 1.0])
 def test_one_cloud_runs_on_its_valid_points_with_the_batched_result(valid_fraction):
     """A single cloud is denoised on its valid points only (fewer than the k-NN window's minimum: topped up
     with invalid ones); the answer equals the full-size pass that a batch of clouds takes."""

@@ -77,6 +77,8 @@ def test_one_cloud_is_labelled_on_its_valid_points_like_a_batch():
     assert torch.equal(alone[0], batched[0][:1]) and torch.equal(alone[1], batched[1][:1])
     torch.testing.assert_close(alone[2], batched[2][:1])
     assert not alone[0][~mask[:1]].any()  # invalid points keep label 0
+    empty = segment_points(pts[:1], torch.zeros(1, 512, dtype=torch.bool), model, return_features=True)
+    assert not empty[0].any() and not empty[1].any() and not empty[2].any()  # a scan that saw nothing
 
 
 def test_encoder_bad_input_raises():

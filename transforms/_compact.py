@@ -9,13 +9,14 @@ import torch
 def valid_subset(mask: torch.Tensor, min_size: int = 0) -> torch.Tensor | None:
     """Ascending indices (K,) of the entries of ONE cloud's mask (1, M) worth computing on, or ``None``.
 
-    The valid entries, topped up with the first invalid ones to at least ``min_size`` entries (they stay
-    masked; an approximate k-NN window needs a minimum cloud size to run the same search). ``None`` when
+    The valid entries, topped up with the first invalid ones to at least ``min_size`` entries and at least
+    one (they stay masked; an approximate k-NN window needs a minimum cloud size to run the same search). ``None`` when
     the subset would be the whole cloud, so the caller runs as before.
     """
     m = mask.shape[-1]
     valid = mask.reshape(m)
     n_valid = int(valid.sum())
+    min_size = max(int(min_size), 1)  # a cloud without a valid point still runs on one (masked) entry
     if n_valid == m or max(n_valid, min_size) >= m:
         return None
     if n_valid >= min_size:
