@@ -1,0 +1,2 @@
+- seed=1
+- resume=/tmp/exp/seed1/checkpoints/last.pt
