@@ -119,7 +119,7 @@ def _score(row: dict) -> float:
 
 def results_table(arms: list[Arm]) -> str:
     """A Markdown table: budget, best periodic evaluation and, where given, the final evaluation's race metrics."""
-    head = ("| arm | env frames | best periodic eval (completion @ frames, the best.pt rule) | eval episodes | laps | "
+    head = ("| arm | env frames at the last evaluation | best periodic eval (completion @ frames, the best.pt rule) | eval episodes | laps | "
             "gate hits | rival hits | ground hits | median lap (s) | rival lap (s) | ratio |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for arm in arms:
