@@ -1,0 +1,3 @@
+- seed=0
+- algo.warm_start.frames=15000
+- collector.total_frames=4096
