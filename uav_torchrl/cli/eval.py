@@ -50,7 +50,13 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     else:
         actor, critic, train_config = load_policy(cfg.checkpoint)
         model = build(ModelParams, train_config["model"], "model")
-        env = EnvFactory(to_dict(cfg), pipeline=policy_pipeline(train_config.get("transforms"), model))()
+        env_config = to_dict(cfg)
+        trained_gates = train_config.get("env", {}).get("observed_gates", env_config["env"]["observed_gates"])
+        if env_config["env"]["observed_gates"] != trained_gates:  # the policy's input size depends on it
+            print(f"uav-eval: the checkpoint was trained with env.observed_gates={trained_gates}; evaluating with it "
+                  f"(not {env_config['env']['observed_gates']})")
+            env_config["env"]["observed_gates"] = trained_gates
+        env = EnvFactory(env_config, pipeline=policy_pipeline(train_config.get("transforms"), model))()
         unwrapped = env.base_env.env
     bar_width = unwrapped.params.world.gate_bar_width
     commit = git_commit() if cfg.record else ""
