@@ -1,0 +1,6 @@
+- experiment=random_tracks
+- seed=0
+- algo.warm_start.teacher_speed=10
+- algo.warm_start.teacher_accel=5
+- env.observed_gates=3
+- collector.total_frames=4096
