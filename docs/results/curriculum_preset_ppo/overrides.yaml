@@ -1,0 +1,3 @@
+- experiment=random_tracks
+- seed=0
+- collector.total_frames=32768
