@@ -122,13 +122,18 @@ class PointNetEncoder(nn.Module):
         outs = self.mlp(x)
         return outs[self.local_layer], outs[-1]
 
-    def forward(self, points: torch.Tensor, mask: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def _flat(self, points: torch.Tensor, mask: torch.Tensor | None):
+        """Checked ``(points (B, N, in_dim), mask (B, N), batch dims)`` of any-batch inputs."""
         if points.ndim < 2 or points.shape[-1] != self.in_dim:
             raise ValueError(f"points must have shape (..., N, {self.in_dim}), got {tuple(points.shape)}")
         mask = _check_mask(points, mask)
         batch, n = points.shape[:-2], points.shape[-2]
         b = math.prod(batch)
-        pts, msk = points.reshape(b, n, self.in_dim), mask.reshape(b, n)
+        return points.reshape(b, n, self.in_dim), mask.reshape(b, n), batch
+
+    def forward(self, points: torch.Tensor, mask: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        pts, msk, batch = self._flat(points, mask)
+        n = pts.shape[1]
         local, last = self.point_features(pts, msk)
         glob = masked_max_pool(last, msk)
         local = torch.where(msk.unsqueeze(-1), local, 0.0)
@@ -143,13 +148,10 @@ class PointNetEncoder(nn.Module):
         """
         if self.tnet is not None:  # the T-Net mixes the points of a cloud: the full pass
             return self.forward(points, mask)[0]
-        if points.ndim < 2 or points.shape[-1] != self.in_dim:
-            raise ValueError(f"points must have shape (..., N, {self.in_dim}), got {tuple(points.shape)}")
-        mask = _check_mask(points, mask)
-        batch, n = points.shape[:-2], points.shape[-2]
-        b = math.prod(batch)
-        flat_mask = mask.reshape(b * n)
-        last = self.mlp(points.reshape(b * n, self.in_dim)[flat_mask])[-1]  # (K, F), >= 0 (ReLU)
+        pts, msk, batch = self._flat(points, mask)
+        b, n = msk.shape
+        flat_mask = msk.reshape(b * n)
+        last = self.mlp(pts.reshape(b * n, self.in_dim)[flat_mask])[-1]  # (K, F), >= 0 (ReLU)
         if b == 1:
             glob = last.amax(dim=0, keepdim=True) if last.shape[0] else last.new_zeros(1, self.out_dim)
         else:

@@ -39,8 +39,12 @@ def weights_mismatches(state: dict) -> list[str]:
 
 
 def save_checkpoint(path: str | Path, *, actor, critic, optimizer, frames: int, batches: int, config: dict,
-                    eval_summary: dict | None = None, extra: dict | None = None) -> Path:
-    """Write the checkpoint atomically (a crash leaves the previous file intact)."""
+                    eval_summary: dict | None = None, extra: dict | None = None,
+                    weights: dict[str, str] | None = None) -> Path:
+    """Write the checkpoint atomically (a crash leaves the previous file intact).
+
+    ``weights``: the ``shipped_weights_digests()`` the run's chain was built from (taken now if ``None``).
+    """
     state = {
         "format": FORMAT,
         "actor": actor.state_dict(),
@@ -51,7 +55,7 @@ def save_checkpoint(path: str | Path, *, actor, critic, optimizer, frames: int, 
         "config": config,
         "eval": eval_summary,
         "extra": extra or {},
-        "weights": shipped_weights_digests(),
+        "weights": shipped_weights_digests() if weights is None else weights,
         "torch_rng": torch.get_rng_state(),
     }
     buf = io.BytesIO()
@@ -72,12 +76,23 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 
 def load_policy(path: str | Path):
     """The trained actor and critic of a checkpoint (eval mode), and the run config it was trained with."""
+    return policy_from_state(load_checked(path)[0])
+
+
+def load_checked(path: str | Path) -> tuple[dict[str, Any], list[str]]:
+    """The checkpoint, and one message per shipped weights file changed since it was trained (each warned)."""
+    state = load_checkpoint(path)
+    mismatches = weights_mismatches(state)
+    for message in mismatches:
+        warnings.warn(f"{path}: {message}", stacklevel=3)
+    return state, mismatches
+
+
+def policy_from_state(state: dict[str, Any]):
+    """The actor and critic (eval mode) and the run config of a checkpoint read by ``load_checkpoint``."""
     from ..models.policy import ModelParams, make_actor_critic
     from ..params import build
 
-    state = load_checkpoint(path)
-    for message in weights_mismatches(state):
-        warnings.warn(f"{path}: {message}", stacklevel=2)
     config = state["config"]
     scale = next(v for k, v in state["actor"].items() if k.endswith("head.scale"))
     actor, critic = make_actor_critic(int(scale.numel()), build(ModelParams, config["model"], "model"))

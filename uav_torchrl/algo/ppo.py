@@ -24,16 +24,10 @@ from ..logging.metrics import MetricsLogger, plot_curves
 from ..models.encoder import policy_pipeline
 from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import load_checkpoint, save_checkpoint, shipped_weights_digests
 from .collectors import make_collector
 from .imitation import dagger
-from .rollout_stats import episode_stats, evaluate_policy
-
-
-def eval_score(ev: dict) -> float:
-    """The ``best.pt`` rule: lap completion first, then gates passed, then a faster median lap."""
-    lap = 0.0 if math.isnan(ev["lap_time_s"]) else ev["lap_time_s"]
-    return ev["completion_rate"] * 100 + ev["gates"] - 0.01 * lap
+from .rollout_stats import episode_stats, eval_score, evaluate_policy
 
 
 def resolve_device(name: str) -> torch.device:
@@ -84,6 +78,7 @@ def train(cfg, out_dir: Path) -> dict:
     device = resolve_device(cfg.device)
     config = to_dict(cfg)
     pipeline = policy_pipeline(config.get("transforms"), cfg.model)
+    weights = shipped_weights_digests()  # what the chain and encoder read at the start; in every checkpoint
     make_env = EnvFactory(config, pipeline=pipeline)
     if cfg.train.record_every_episodes:
         train_env = EnvFactory(config, pipeline=pipeline,
@@ -147,7 +142,7 @@ def train(cfg, out_dir: Path) -> dict:
     def checkpoint(name: str, eval_summary: dict | None = None) -> Path:
         return save_checkpoint(
             ckpt_dir / name, actor=actor, critic=critic, optimizer=optimizer, frames=frames, batches=batches,
-            config=config, eval_summary=eval_summary, extra={"best_eval": best},
+            config=config, eval_summary=eval_summary, extra={"best_eval": best}, weights=weights,
         )
 
     def evaluate_and_keep_best() -> dict:

@@ -39,6 +39,12 @@ def episode_stats(batch: TensorDictBase) -> dict[str, float]:
     }
 
 
+def eval_score(ev: dict) -> float:
+    """The ``best.pt`` rule: lap completion first, then gates passed, then a faster median lap."""
+    lap = 0.0 if math.isnan(ev["lap_time_s"]) else ev["lap_time_s"]
+    return ev["completion_rate"] * 100 + ev["gates"] - 0.01 * lap
+
+
 def evaluate_policy(env, actor, episodes: int, seed: int) -> dict[str, float]:
     """Deterministic rollouts (the distribution's mode) of ``episodes`` episodes from seeds ``seed + i``."""
     rows = []

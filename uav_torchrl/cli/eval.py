@@ -22,10 +22,11 @@ import torch
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from ..algo.checkpoint import load_checkpoint, load_policy, weights_mismatches
+from ..algo.checkpoint import load_checked, policy_from_state
 from ..algo.evaluate import run_episode, run_torchrl_episode, summarize
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
+from ..envs.observation import LAYOUT_PARAMS
 from ..envs.torchrl_env import EnvFactory
 from ..logging.episode_record import episode_summary, git_commit, record_gym_step, record_rollout
 from ..logging.files import atomic_write_json
@@ -48,14 +49,15 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         policy = BaselinePolicy(env)
         unwrapped = env
     else:
-        actor, critic, train_config = load_policy(cfg.checkpoint)
+        state, weights_mismatch = load_checked(cfg.checkpoint)
+        actor, critic, train_config = policy_from_state(state)
         model = build(ModelParams, train_config["model"], "model")
         env_config = to_dict(cfg)
-        trained_gates = train_config.get("env", {}).get("observed_gates", env_config["env"]["observed_gates"])
-        if env_config["env"]["observed_gates"] != trained_gates:  # the policy's input size depends on it
-            print(f"uav-eval: the checkpoint was trained with env.observed_gates={trained_gates}; evaluating with it "
-                  f"(not {env_config['env']['observed_gates']})")
-            env_config["env"]["observed_gates"] = trained_gates
+        for key in LAYOUT_PARAMS:  # the policy's input size depends on them
+            trained, asked = train_config.get("env", {}).get(key, env_config["env"][key]), env_config["env"][key]
+            if asked != trained:
+                print(f"uav-eval: the checkpoint was trained with env.{key}={trained}; evaluating with it (not {asked})")
+                env_config["env"][key] = trained
         env = EnvFactory(env_config, pipeline=policy_pipeline(train_config.get("transforms"), model))()
         unwrapped = env.base_env.env
     bar_width = unwrapped.params.world.gate_bar_width
@@ -101,7 +103,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     track = unwrapped.track
     summary["track"] = track.name
     if not is_baseline:  # the shipped weights the chain read, against those it was trained with
-        summary["weights_mismatch"] = weights_mismatches(load_checkpoint(cfg.checkpoint))
+        summary["weights_mismatch"] = weights_mismatch
     atomic_write_json(out_dir / "eval.json", summary)
     if cfg.plot:
         lap = summary["lap_time_median_s"]

@@ -8,6 +8,10 @@ from ..sim.quadrotor import DroneState
 from ..sim.track import Gate
 
 
+# the env parameters that set the state vector's layout: a policy only runs with the values it was trained with
+LAYOUT_PARAMS = ("observed_gates",)
+
+
 def state_vector(s: DroneState, last_action: np.ndarray, gates: list[Gate]) -> np.ndarray:
     """(13 + 6 * len(gates),) float32: v_body, gravity_body, body rates, last action, per gate (centre, normal)."""
     rot = np.asarray(s.rot).reshape(3, 3)  # body -> world; v @ rot maps world vectors into the body frame

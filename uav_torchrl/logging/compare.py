@@ -8,7 +8,6 @@ imitation included, so arms with and without a warm start are compared at the sa
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
 from dataclasses import dataclass
@@ -19,7 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .files import atomic_write_bytes  # noqa: E402
+from .plots import save_figure  # noqa: E402
 
 __all__ = ["Arm", "load_arm", "plot_comparison", "results_table"]
 
@@ -33,7 +32,6 @@ class Arm:
     """
 
     label: str
-    run_dir: Path
     rows: list[dict]
     imitation_frames: int
     evaluation: dict | None
@@ -72,7 +70,7 @@ def load_arm(label: str, run_dir: str | Path, eval_json: str | Path | None = Non
         if not eval_json.is_file():
             raise FileNotFoundError(f"arm {label!r}: {eval_json} does not exist (expected a uav-eval eval.json)")
         evaluation = json.loads(eval_json.read_text())
-    return Arm(label, run_dir, rows, imitation, evaluation)
+    return Arm(label, rows, imitation, evaluation)
 
 
 def plot_comparison(arms: list[Arm], out: str | Path, title: str = "") -> Path:
@@ -97,10 +95,7 @@ def plot_comparison(arms: list[Arm], out: str | Path, title: str = "") -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower right")
     fig.suptitle(title)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    return atomic_write_bytes(out, buf.getvalue())
+    return save_figure(fig, out)
 
 
 def _cell(v, fmt: str = "{:.2f}") -> str:
@@ -110,8 +105,8 @@ def _cell(v, fmt: str = "{:.2f}") -> str:
 
 
 def _score(row: dict) -> float:
-    """The ``best.pt`` rule (``algo.ppo.eval_score``) on a metrics row."""
-    from ..algo.ppo import eval_score  # noqa: PLC0415 - the one definition of the rule; imports torchrl
+    """The ``best.pt`` rule (``algo.rollout_stats.eval_score``) on a metrics row."""
+    from ..algo.rollout_stats import eval_score  # noqa: PLC0415 - the one definition of the rule
 
     return eval_score({"completion_rate": row["eval/completion_rate"], "gates": row["eval/gates"],
                        "lap_time_s": row.get("eval/lap_time_s", math.nan)})

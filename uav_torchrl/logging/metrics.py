@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .files import atomic_write_bytes  # noqa: E402
+from .plots import save_figure  # noqa: E402
 
 
 class MetricsLogger:
@@ -88,7 +89,4 @@ def plot_curves(rows: list[dict], out: Path, title: str = "") -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(title)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    return atomic_write_bytes(out, buf.getvalue())
+    return save_figure(fig, out)

@@ -16,6 +16,14 @@ from ..sim.track import Track  # noqa: E402
 from .files import atomic_write_bytes  # noqa: E402
 
 
+def save_figure(fig, out: str | Path) -> Path:
+    """Write a matplotlib figure as a PNG, atomically (a crash keeps the old picture), and close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write_bytes(out, buf.getvalue())
+
+
 def plot_topdown(
     track: Track,
     paths: Sequence[np.ndarray],
@@ -54,10 +62,7 @@ def plot_topdown(
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"{track.name}: top-down view")
     ax.legend(loc="upper right", fontsize=8)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    return atomic_write_bytes(out, buf.getvalue())
+    return save_figure(fig, out)
 
 
 LABEL_COLOURS = {-1: "#bbbbbb", 0: "#7f8c8d", 1: "#d35400", 2: "#2e86c1"}
@@ -80,7 +85,4 @@ def plot_scan(points: np.ndarray, labels: np.ndarray, out: str | Path, title: st
     axes[0].set_aspect("equal")
     axes[0].legend(fontsize=8, loc="upper left")
     fig.suptitle(title)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    return atomic_write_bytes(out, buf.getvalue())
+    return save_figure(fig, out)
