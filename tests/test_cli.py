@@ -38,6 +38,22 @@ def test_eval_baseline_completes_a_lap_of_soccer_easy(tmp_path):
     assert (out / "topdown.png").stat().st_size > 10_000
 
 
+def test_baseline_beside_the_rival_collides_at_its_limits_and_laps_when_faster(tmp_path):
+    """With the rival on, the planner at the rival's own limits flies into it (they converge on gate 1 side
+    by side); at the random-track teacher's 12 m/s / 8 m/s^2 it gets ahead and laps, timed against the rival."""
+    summaries = {}
+    for speed, accel in ((10, 5), (12, 8)):
+        out = tmp_path / f"v{speed}"
+        proc = run_cli("uav_torchrl.cli.eval", "checkpoint=baseline", "episodes=1", "plot=false", "baseline.with_rival=true",
+                       "baseline.tracking=path", f"baseline.max_speed={speed}", f"baseline.max_accel={accel}",
+                       f"hydra.run.dir={out}", cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        summaries[speed] = json.loads((out / "eval.json").read_text())
+    assert summaries[10]["collisions_by_cause"]["drone"] == 1 and summaries[10]["completion_rate"] == 0.0
+    fast = summaries[12]
+    assert fast["completion_rate"] == 1.0 and fast["lap_time_median_s"] < fast["baseline_lap_time_median_s"]
+
+
 def test_bad_overrides_fail_before_any_work(tmp_path):
     bad_value = run_cli("uav_torchrl.cli.eval", "env.spawn=sideways", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
     assert bad_value.returncode == 2 and "env.spawn must be one of" in bad_value.stderr
@@ -47,6 +63,8 @@ def test_bad_overrides_fail_before_any_work(tmp_path):
     assert bad_type.returncode != 0 and "episodes" in bad_type.stderr
     bad_track = run_cli("uav_torchrl.cli.eval", "env.track_file=/no/such.yaml", f"hydra.run.dir={tmp_path / 'd'}", cwd=tmp_path)
     assert bad_track.returncode == 2 and "/no/such.yaml" in bad_track.stderr
+    bad_planner = run_cli("uav_torchrl.cli.eval", "baseline.tracking=sideways", f"hydra.run.dir={tmp_path / 'e'}", cwd=tmp_path)
+    assert bad_planner.returncode == 2 and "baseline.tracking must be one of" in bad_planner.stderr
     assert not (tmp_path / "a" / "eval.json").exists()
 
 

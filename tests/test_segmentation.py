@@ -261,6 +261,27 @@ def test_tiny_training_lowers_loss_and_writes_loadable_weights(tmp_path):
         train_segmentation(data, tmp_path / "out", {"epoch": 1})
 
 
+def test_fine_tuning_with_a_frozen_encoder_keeps_the_encoder_file(tmp_path):
+    from uav_torchrl.models.segmentation_training import train_segmentation
+
+    data, more = tiny_dataset(tmp_path / "a"), tiny_dataset(tmp_path / "b")
+    small = {"epochs": 1, "batch_size": 8, "num_points": 128, "voxel_size": 0.2, "widths": (16, 32, 64),
+             "head_widths": (32, 16)}
+    train_segmentation(data, tmp_path / "first", small, seed=0)
+    first = tmp_path / "first" / "segment.pt"
+    tuned = train_segmentation(data, tmp_path / "tuned", {**small, "init": str(first), "freeze_encoder": True,
+                                                          "extra_train": [str(more)], "drone_repeat": 3}, seed=1)
+    assert tuned["n_train"] == 48 and tuned["scans_per_epoch"] == 48 + 2 * tuned["train_drone_scans"]
+    before, after = (load_pointnet_encoder(d / "pointnet_encoder.pt").state_dict() for d in (tmp_path / "first", tmp_path / "tuned"))
+    assert all(torch.equal(before[k], after[k]) for k in before)  # the policy's encoder is untouched
+    head0 = PointSegmentation(weights=first).model.out.weight
+    assert not torch.equal(head0, PointSegmentation(weights=tmp_path / "tuned" / "segment.pt").model.out.weight)
+    with pytest.raises(ValueError, match="drone_repeat"):
+        train_segmentation(data, tmp_path / "bad", {**small, "drone_repeat": 0})
+    with pytest.raises(ValueError, match="not found"):
+        train_segmentation(data, tmp_path / "bad", {**small, "init": str(tmp_path / "missing.pt")})
+
+
 @pytest.mark.slow
 def test_segmentation_table_on_tiny_dataset(tmp_path):
     from uav_torchrl.bench.segmentation_quality import format_table, segmentation_table

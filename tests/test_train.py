@@ -230,3 +230,16 @@ def test_shipped_checkpoint_flies_a_lap_from_a_fresh_clone(tmp_path):
     ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
     assert ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
     assert ev["lap_time_median_s"] <= 0.8 * ev["baseline_lap_time_median_s"]
+
+
+def test_shipped_random_track_checkpoint_laps_an_unseen_track_ahead_of_the_rival(tmp_path):
+    """checkpoints/ppo_pointnet_random_tracks.pt (the curriculum) on a procedural track it never trained on."""
+    ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_random_tracks.pt"
+    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "episodes=1",
+                           "track=random", "seed=500000", "env.time_limit_s=40", "plot=false",
+                           f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "trained with env.observed_gates=3" in proc.stdout  # the curriculum observes 3 gates
+    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert ev["track"] == "random" and ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
+    assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]

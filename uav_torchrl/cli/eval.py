@@ -9,10 +9,15 @@
 transforms it was trained with) against the rival; the baseline lap time is the rival's in the same
 episodes. ``checkpoint=baseline`` flies the rival's spline planner on the agent's drone; the rival itself
 is then switched off (it would fly the same line) and the baseline lap time is the planner's own.
+``baseline.max_speed / max_accel / tracking`` change the planner (e.g. to the imitation teacher's) and
+``baseline.with_rival=true`` keeps the rival flying:
+
+    uav-eval checkpoint=baseline baseline.max_speed=12 baseline.max_accel=8 baseline.with_rival=true track=random
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -42,11 +47,14 @@ from .schema import EvalConfig, validate
 def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     """Run the evaluation described by ``cfg`` and write its artefacts into ``out_dir``."""
     is_baseline = cfg.checkpoint == "baseline"
+    rival = to_dict(cfg.rival)
     if is_baseline:
-        rival = to_dict(cfg.rival)
-        rival["enabled"] = False  # it would fly the same line as the baseline under test
+        limits = cfg.baseline
+        rival["enabled"] = rival["enabled"] and limits.with_rival  # at the same limits: the same line
         env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
-        policy = BaselinePolicy(env)
+        planner = dataclasses.replace(cfg.rival, **{k: v for k, v in (("max_speed", limits.max_speed),
+                                                                       ("max_accel", limits.max_accel)) if v is not None})
+        policy = BaselinePolicy(env, planner, tracking=limits.tracking)
         unwrapped = env
     else:
         state, weights_mismatch = load_checked(cfg.checkpoint)
@@ -99,7 +107,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         frames += result.steps
         done = sum(r.completed for r in results)
         bar.set_postfix(gates=result.gates_passed, laps=f"{done}/{len(results)}", fps=f"{frames / (time.perf_counter() - start):.0f}")
-    summary = summarize(results, cfg.checkpoint, cfg.seed, baseline_is_self=is_baseline)
+    summary = summarize(results, cfg.checkpoint, cfg.seed, baseline_is_self=is_baseline and not rival["enabled"])
     track = unwrapped.track
     summary["track"] = track.name
     if not is_baseline:  # the shipped weights the chain read, against those it was trained with

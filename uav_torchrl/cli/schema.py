@@ -32,8 +32,28 @@ class TaskConfig:
 
 
 @dataclass
+class BaselineEvalParams:
+    """``checkpoint=baseline``: the planner's limits (null = the rival's), its tracking, and whether the
+    rival flies too (off by default: at the same limits both fly the same line into each other)."""
+
+    max_speed: Optional[float] = None  # m/s
+    max_accel: Optional[float] = None  # m/s^2
+    tracking: str = "time"  # "time": the rival's schedule; "path": the imitation teacher's (envs/baseline.py)
+    with_rival: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_accel"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ValueError(f"baseline.{name} must be > 0 or null, got {value}")
+        if self.tracking not in ("time", "path"):
+            raise ValueError(f"baseline.tracking must be one of time, path; got {self.tracking!r}")
+
+
+@dataclass
 class EvalConfig(TaskConfig):
     checkpoint: str = "baseline"  # a checkpoint path, or "baseline" for the spline planner
+    baseline: BaselineEvalParams = field(default_factory=BaselineEvalParams)
     episodes: int = 10
     record: bool = False  # MCAP episodes in <run>/episodes/ (episode-logging issue)
     plot: bool = True

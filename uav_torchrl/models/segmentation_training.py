@@ -33,7 +33,8 @@ from tqdm import tqdm
 
 from transforms import ransac_ground_mask, voxel_downsample
 from transforms.pointnet import ENCODER_FILE, PointNetEncoder, PointSegNet, save_weights
-from transforms.segmentation import CLASSES, SEGMENT_FILE
+from transforms._checks import check_int_at_least
+from transforms.segmentation import CLASSES, SEGMENT_FILE, load_segmentation_model
 
 __all__ = ["DEFAULTS", "train_segmentation", "prepare_split", "confusion", "iou_from_confusion", "ground_removal_iou"]
 
@@ -53,6 +54,10 @@ DEFAULTS = {
     "max_train": None,  # cap on scans per split (None = all)
     "max_val": None,
     "threads": 1,
+    "extra_train": (),  # more dataset directories whose train/ splits join the training scans
+    "drone_repeat": 1,  # scans holding a drone point are seen this many times per epoch
+    "init": None,  # a segment.pt to start from (fine-tuning) instead of a random init
+    "freeze_encoder": False,  # keep the PointNet encoder fixed: pointnet_encoder.pt stays the same file
 }
 NUM_CLASSES = len(CLASSES)
 
@@ -171,6 +176,18 @@ def _augment(points: torch.Tensor, yaw_deg: float, tilt_deg: float, gen: torch.G
     return points @ (rz @ ry @ rx).transpose(1, 2)
 
 
+def _initial_model(p: dict) -> PointSegNet:
+    """A fresh ``PointSegNet`` of the params' sizes, or the ``init`` file's net (its own sizes) to fine-tune."""
+    if p["init"] is None:
+        model = PointSegNet(PointNetEncoder(widths=tuple(p["widths"])), tuple(p["head_widths"]), NUM_CLASSES,
+                            moments=tuple(p["moments"]))
+    else:
+        model = load_segmentation_model(p["init"])
+    if p["freeze_encoder"]:
+        model.encoder.requires_grad_(False)
+    return model
+
+
 def train_segmentation(data_dir: Path, out_dir: Path, params: dict | None = None, seed: int = 0) -> dict:
     """Train ``PointSegNet`` on ``data_dir`` (``load_scans`` format), write the weights, return metrics.
 
@@ -198,22 +215,26 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
     m, vs = int(p["num_points"]), float(p["voxel_size"])
-    xt, mt, yt = prepare_split(_load(data_dir, "train"), m, vs, p["spurious_m"], p["max_train"])
+    repeat = check_int_at_least("drone_repeat", p["drone_repeat"], 1)
+    model = _initial_model(p)  # before the data: a bad init file fails at once
+    parts = [prepare_split(_load(d, "train"), m, vs, p["spurious_m"], p["max_train"])
+             for d in [data_dir, *map(Path, p["extra_train"])]]
+    xt, mt, yt = (torch.cat(t) for t in zip(*parts))
     xv, mv, yv = prepare_split(_load(data_dir, "val"), m, vs, p["spurious_m"], p["max_val"])
     t_prep = time.perf_counter() - t0
     yt = torch.where(mt, yt, -1)
     weights = _class_weights(yt, float(p["class_weight_power"]))
-    model = PointSegNet(PointNetEncoder(widths=tuple(p["widths"])), tuple(p["head_widths"]), NUM_CLASSES,
-                        moments=tuple(p["moments"]))
-    opt = torch.optim.Adam(model.parameters(), lr=float(p["lr"]))
-    bs, epochs, n = int(p["batch_size"]), int(p["epochs"]), len(xt)
+    opt = torch.optim.Adam([q for q in model.parameters() if q.requires_grad], lr=float(p["lr"]))
+    has_drone = (yt == 2).any(dim=1)
+    order = torch.cat([torch.arange(len(xt))] + [torch.nonzero(has_drone).squeeze(1)] * (repeat - 1))
+    bs, epochs, n = int(p["batch_size"]), int(p["epochs"]), len(order)
     steps = max(1, epochs * math.ceil(n / bs))
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=float(p["lr"]), total_steps=steps, pct_start=0.1)
     losses = []
     bar = tqdm(total=steps, desc="segment", unit="batch", dynamic_ncols=True)
     for epoch in range(epochs):
         model.train()
-        perm = torch.randperm(n, generator=gen)
+        perm = order[torch.randperm(n, generator=gen)]
         total, count = 0.0, 0
         for i in range(0, n, bs):
             idx = perm[i : i + bs]
@@ -236,8 +257,10 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
     metrics["ground_removal"] = ground_removal_iou(xv, mv, yv)
     metrics.update(
         train_loss=losses,
+        train_drone_scans=int(has_drone.sum()),
         class_weights=weights.tolist(),
-        n_train=n,
+        n_train=len(xt),
+        scans_per_epoch=n,
         n_val=len(xv),
         val_points_per_class={c: int((yv[mv] == k).sum()) for k, c in enumerate(CLASSES)},
         params={k: (list(v) if isinstance(v, tuple) else v) for k, v in p.items()},

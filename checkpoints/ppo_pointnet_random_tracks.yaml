@@ -1,0 +1,208 @@
+# The config of checkpoints/ppo_pointnet_random_tracks.pt: uav-train experiment=random_tracks seed=0 collector.total_frames=4096
+# (its best.pt: the imitated policy at PPO frame 0; the preset's teacher 12 m/s / 8 m/s^2).
+seed: 0
+env:
+  world:
+    physics_hz: 240
+    control_hz: 20
+    field_size:
+    - 105.0
+    - 68.0
+    gate_bar_width: 0.15
+    gate_depth: 0.15
+    takeoff_height: 0.5
+    wind:
+      enabled: false
+      steady:
+      - 0.0
+      - 0.0
+      - 0.0
+      gust_sigma: 1.0
+      gust_time_constant: 2.0
+  drone:
+    mass: 0.8
+    arm_length: 0.109
+    inertia:
+    - 0.0035
+    - 0.0035
+    - 0.006
+    kf: 8.47e-09
+    km: 2.12e-10
+    thrust_to_weight: 4.2
+    motor_time_constant: 0.02
+    drag_xy: 0.1
+    drag_z: 0.15
+    body_size:
+    - 0.3
+    - 0.3
+    - 0.08
+  controller:
+    velocity_p: 4.0
+    velocity_i: 1.0
+    vertical_p: 5.0
+    attitude_p: 12.0
+    yaw_p: 4.0
+    rate_p: 30.0
+    yaw_rate_p: 10.0
+    max_tilt_deg: 60.0
+    max_body_rate: 8.0
+    integral_limit: 3.0
+  action:
+    max_speed: 15.0
+    max_yaw_rate: 3.0
+  laps: 1
+  max_distance: 30.0
+  time_limit_s: 40.0
+  max_steps: null
+  spawn: mixed
+  start_jitter:
+    position_m: 0.5
+    yaw_deg: 10.0
+  gate_jitter:
+    position_m: 0.3
+    yaw_deg: 0.0
+  observed_gates: 3
+  track_file: null
+track:
+  name: random
+  generator:
+    seed: null
+    per_episode: true
+    n_gates: 12
+    radius_range:
+    - 14.0
+    - 26.0
+    height_range:
+    - 1.5
+    - 4.0
+    size: 1.6
+lidar:
+  channels: 16
+  rays_per_channel: 48
+  vertical_fov_deg:
+  - -15.0
+  - 15.0
+  horizontal_fov_deg: 90.0
+  range_min: 0.3
+  range_max: 40.0
+  noise:
+    enabled: true
+    range_sigma: 0.03
+    dropout: 0.01
+    spurious: 0.002
+rival:
+  enabled: true
+  mode: auto
+  max_speed: 10.0
+  max_accel: 5.0
+  laps: 2
+  start_offset:
+  - 0.0
+  - -2.0
+  - 0.0
+  position_gain: 3.0
+  lookahead_s: 0.25
+  yaw_gain: 3.0
+reward:
+  progress: 1.0
+  gate_pass: 2.0
+  gate_potential: 1.0
+  crash: 10.0
+  lost: 10.0
+  time: 0.0
+  smoothness: 0.0
+  potential_margin: 0.5
+  potential_depth: 1.0
+model:
+  hidden:
+  - 256
+  - 256
+  distribution: tanh_normal
+  use_features: true
+  feature_dim: 256
+  std:
+    init: 0.05
+    step: 0.0
+    every_frames: 100000
+    floor: 0.05
+    learned: false
+  encoder:
+    pretrained: shipped
+    freeze: true
+    shared: false
+    widths:
+    - 64
+    - 128
+    - 256
+    points_key:
+    - lidar
+    - points_dn
+    mask_key:
+    - lidar
+    - keep
+algo:
+  lr: 5.0e-05
+  clip_epsilon: 0.2
+  epochs: 5
+  minibatch_size: 512
+  gamma: 0.99
+  lmbda: 0.95
+  entropy_coeff: 0.0
+  critic_coeff: 0.5
+  max_grad_norm: 1.0
+  normalize_advantage: true
+  anneal_lr: false
+  critic_loss: l2
+  warm_start:
+    frames: 30000
+    teacher_speed: 12.0
+    teacher_accel: 8.0
+    action_noise: 0.05
+    rounds: 3
+    epochs: 30
+    lr: 0.001
+    minibatch_size: 256
+    critic_batches: 4
+    features: false
+collector:
+  kind: multi_sync
+  total_frames: 4096
+  frames_per_batch: 4096
+  workers: 2
+  ray_num_cpus: null
+  reset_each_batch: false
+train:
+  eval_every_frames: 32768
+  eval_episodes: 10
+  checkpoint_every_frames: 32768
+  plot_every_batches: 5
+  select: best_eval
+  record_every_episodes: 0
+  eval_env:
+    spawn: start
+    time_limit_s: 60.0
+logger:
+  tensorboard: true
+transforms:
+- name: VoxelDownsample
+  voxel_size: 0.15
+  max_points: 512
+  subsample: random
+- name: ScoreDenoise
+  pretrained: true
+- name: PointSegmentation
+  pretrained: true
+  in_keys:
+  - - lidar
+    - points_dn
+  - - lidar
+    - mask_ds
+  out_keys:
+  - - lidar
+    - labels
+  - - lidar
+    - keep
+  - - lidar
+    - features
+device: auto
+resume: null

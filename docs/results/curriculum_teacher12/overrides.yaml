@@ -1,0 +1,5 @@
+- experiment=random_tracks
+- seed=0
+- algo.warm_start.teacher_speed=12
+- algo.warm_start.teacher_accel=8
+- collector.total_frames=4096
