@@ -62,3 +62,20 @@ def test_max_frames_reads_a_longer_run_at_the_budget_of_the_others(tmp_path, cap
     assert "| 9,192 | 100% @ 1,000 |" in row  # the 16,384-frame evaluation is past the budget
     assert main([f"long={long}", "--out", str(tmp_path / "f.png"), "--max-frames", "0"]) == 2
     assert "--max-frames must be a positive" in capsys.readouterr().err
+
+
+def test_runs_under_one_label_are_seeds_of_one_arm(tmp_path, capsys):
+    def evaluation(name, laps, gate_hits, lap, ratio):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "eval.json").write_text(json.dumps({
+            "episodes": 20, "completion_rate": laps / 20, "collisions_by_cause": {"gate": gate_hits, "drone": 0, "ground": 0},
+            "lap_time_median_s": lap, "baseline_lap_time_median_s": 16.0, "lap_time_ratio_to_baseline": ratio}))
+        return tmp_path / name
+
+    runs = [_run(tmp_path / f"r{i}", [(0, (1.0, 12.0, 11.0))]) for i in range(3)]
+    evals = [evaluation("e0", 20, 0, 10.0, 0.62), evaluation("e1", 18, 2, 11.0, 0.69), evaluation("e2", 20, 0, 10.5, 0.66)]
+    arms = [f"mlp={runs[0]}:{evals[0]}", f"mlp={runs[1]}:{evals[1]}", f"mlp={runs[2]}:{evals[2]}", f"other={runs[0]}"]
+    assert main([*arms, "--out", str(tmp_path / "f.png"), "--table", str(tmp_path / "t.md")]) == 0
+    seeds = {line.split("|")[1].strip(): line for line in (tmp_path / "t.md").read_text().split("\n\n")[1].splitlines()[2:]}
+    assert "| mlp | 3 | 100% / 90% / 100% | 97% | 3% | 0% | 10.00 / 11.00 / 10.50 | 0.62x / 0.69x / 0.66x | 0.66x |" in seeds["mlp"]
+    assert "| other | 1 | - | - |" in seeds["other"]

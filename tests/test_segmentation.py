@@ -272,14 +272,37 @@ def test_fine_tuning_with_a_frozen_encoder_keeps_the_encoder_file(tmp_path):
     tuned = train_segmentation(data, tmp_path / "tuned", {**small, "init": str(first), "freeze_encoder": True,
                                                           "extra_train": [str(more)], "drone_repeat": 3}, seed=1)
     assert tuned["n_train"] == 48 and tuned["scans_per_epoch"] == 48 + 2 * tuned["train_drone_scans"]
-    before, after = (load_pointnet_encoder(d / "pointnet_encoder.pt").state_dict() for d in (tmp_path / "first", tmp_path / "tuned"))
-    assert all(torch.equal(before[k], after[k]) for k in before)  # the policy's encoder is untouched
-    head0 = PointSegmentation(weights=first).model.out.weight
-    assert not torch.equal(head0, PointSegmentation(weights=tmp_path / "tuned" / "segment.pt").model.out.weight)
+    assert not (tmp_path / "tuned" / "pointnet_encoder.pt").exists()  # the policy's encoder file stays the shipped one
+    encoder = load_pointnet_encoder(tmp_path / "first" / "pointnet_encoder.pt").state_dict()
+    old, new = PointSegmentation(weights=first).model, PointSegmentation(weights=tmp_path / "tuned" / "segment.pt").model
+    assert all(torch.equal(encoder[k], v) for k, v in new.encoder.state_dict().items())
+    assert not torch.equal(old.out.weight, new.out.weight)
     with pytest.raises(ValueError, match="drone_repeat"):
         train_segmentation(data, tmp_path / "bad", {**small, "drone_repeat": 0})
     with pytest.raises(ValueError, match="not found"):
         train_segmentation(data, tmp_path / "bad", {**small, "init": str(tmp_path / "missing.pt")})
+
+
+def test_uav_pretrain_cli_lists_the_files_to_ship(tmp_path):
+    """uav-pretrain task=segment end to end; fine-tuning with a frozen encoder ships segment.pt alone."""
+    import subprocess
+    import sys
+
+    data = tiny_dataset(tmp_path / "scans")
+    small = ["+params.epochs=1", "+params.batch_size=8", "+params.num_points=128", "+params.voxel_size=0.2",
+             "+params.widths=[16,32,64]", "+params.head_widths=[32,16]"]
+
+    def pretrain(out, *extra):
+        proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.pretrain", "task=segment", f"data={data}",
+                               f"out={out}", *small, *extra, f"hydra.run.dir={tmp_path / 'run'}"],
+                              cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return next(line for line in proc.stdout.splitlines() if line.startswith("to ship them: cp "))
+
+    first = pretrain(tmp_path / "a")
+    assert "segment.pt" in first and "pointnet_encoder.pt" in first
+    tuned = pretrain(tmp_path / "b", f"+params.init={tmp_path / 'a' / 'segment.pt'}", "+params.freeze_encoder=true")
+    assert "segment.pt" in tuned and "pointnet_encoder.pt" not in tuned
 
 
 @pytest.mark.slow

@@ -27,15 +27,55 @@ def shipped_weights_digests() -> dict[str, str]:
 
 
 def weights_mismatches(state: dict) -> list[str]:
-    """One message per shipped weights file that differs from the one the checkpoint was trained with."""
+    """One message per shipped weights file that differs from the one the checkpoint was trained with.
+
+    Weights the checkpoint was re-evaluated with after training (``record_weights_validation``) count
+    as its own: they raise no message.
+    """
     recorded = state.get("weights")
     if not recorded:  # a checkpoint from before the digests were recorded
         return []
     now = shipped_weights_digests()
+    if any(entry["weights"] == now for entry in state.get("weights_validated", [])):
+        return []
     return [f"transforms/weights/{name} is {now.get(name, 'missing')}, but this checkpoint was trained with "
             f"{digest}: the pretrained chain and encoder now compute other features than in training "
             f"(restore the file from git history or retrain)" for name, digest in recorded.items()
             if now.get(name) != digest]
+
+
+VALIDATION_KEYS = ("episodes", "completion_rate", "collision_rate", "lap_time_median_s", "baseline_lap_time_median_s",
+                   "track", "seed", "evaluated_at")
+
+
+def record_weights_validation(checkpoint: str | Path, eval_json: str | Path) -> dict:
+    """Record in ``checkpoint`` that it was re-evaluated with the current ``transforms/weights``.
+
+    For shipped weights retrained after the policy (e.g. a better segmentation net): ``eval_json`` is a
+    ``uav-eval`` of this checkpoint with the current files (its ``weights_mismatch`` names them). The entry
+    (the digests, the evaluation's numbers and the file it came from) is appended to
+    ``state["weights_validated"]``; ``state["weights"]``, what it was trained with, is kept. Rewritten
+    atomically; returns the entry. The numbers are the caller's to judge: this only records them.
+    """
+    import json
+
+    checkpoint = Path(checkpoint)
+    summary = json.loads(Path(eval_json).read_text())
+    if Path(summary.get("checkpoint", "")).name != checkpoint.name:
+        raise ValueError(f"{eval_json} evaluates {summary.get('checkpoint')!r}, not {str(checkpoint)!r}")
+    if not summary.get("weights_mismatch"):
+        raise ValueError(f"{eval_json} lists no changed weights: {checkpoint} already loads them as its own")
+    if summary.get("weights") != shipped_weights_digests():
+        raise ValueError(f"{eval_json} was evaluated with weights {summary.get('weights')}, not the current "
+                         f"{shipped_weights_digests()}: evaluate again")
+    state = load_checkpoint(checkpoint)
+    entry = {"weights": summary["weights"], "eval": {k: summary.get(k) for k in VALIDATION_KEYS},
+             "eval_file": str(eval_json)}
+    state["weights_validated"] = [*state.get("weights_validated", []), entry]
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    atomic_write_bytes(checkpoint, buf.getvalue())
+    return entry
 
 
 def save_checkpoint(path: str | Path, *, actor, critic, optimizer, frames: int, batches: int, config: dict,

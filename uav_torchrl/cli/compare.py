@@ -2,8 +2,10 @@
 
     uav-compare "full chain=runs/a" "state-only MLP=runs/b:runs/b-eval" --out ablation.png --table ablation.md
 
-Each arm is ``LABEL=RUN_DIR`` or ``LABEL=RUN_DIR:EVAL`` (a ``uav-eval`` folder or its ``eval.json``). It
-reads files only, so it takes plain arguments rather than a Hydra config.
+Each arm is ``LABEL=RUN_DIR`` or ``LABEL=RUN_DIR:EVAL`` (a ``uav-eval`` folder or its ``eval.json``). Runs
+given under the same LABEL are seeds of one arm: one colour in the figure, and a second table with one
+row per arm (each seed's result and the totals). It reads files only, so it takes plain arguments rather
+than a Hydra config.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..logging.compare import load_arm, plot_comparison, results_table
+from ..logging.compare import load_arm, plot_comparison, results_table, seeds_table
 
 
 def parse_arm(text: str) -> tuple[str, str, str | None]:
@@ -41,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"uav-compare: {err}", file=sys.stderr)
         return 2
     table = results_table(arms)
+    if len({a.label for a in arms}) < len(arms):  # seeds of the same arm
+        table += "\n" + seeds_table(arms)
     print(table)
     if args.table is not None:
         args.table.parent.mkdir(parents=True, exist_ok=True)

@@ -27,7 +27,7 @@ import torch
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from ..algo.checkpoint import load_checked, policy_from_state
+from ..algo.checkpoint import load_checked, policy_from_state, shipped_weights_digests
 from ..algo.evaluate import run_episode, run_torchrl_episode, summarize
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
@@ -112,6 +112,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     summary["track"] = track.name
     if not is_baseline:  # the shipped weights the chain read, against those it was trained with
         summary["weights_mismatch"] = weights_mismatch
+        summary["weights"] = shipped_weights_digests()
     atomic_write_json(out_dir / "eval.json", summary)
     if cfg.plot:
         lap = summary["lap_time_median_s"]

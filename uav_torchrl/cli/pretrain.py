@@ -59,7 +59,7 @@ def main(cfg: DictConfig) -> None:
     metrics = pretrain(params, out)
     shown = {k: v for k, v in metrics.items() if isinstance(v, (int, float, str)) and not isinstance(v, bool)}
     print(json.dumps(shown, indent=2))
-    weights = sorted(out.glob("*.pt"))
+    weights = sorted(metrics["files"])
     print(f"wrote {', '.join(str(w) for w in weights)}")
     if weights:
         print(f"to ship them: cp {' '.join(str(w) for w in weights)} {WEIGHTS_DIR}/")

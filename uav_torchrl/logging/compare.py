@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from .plots import save_figure  # noqa: E402
 
-__all__ = ["Arm", "load_arm", "plot_comparison", "results_table"]
+__all__ = ["Arm", "load_arm", "plot_comparison", "results_table", "seeds_table"]
 
 
 @dataclass
@@ -77,10 +78,14 @@ def plot_comparison(arms: list[Arm], out: str | Path, title: str = "") -> Path:
     """Save a PNG: lap completion, gates per episode and median lap time of each arm's periodic evaluation
     vs env frames."""
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.2), dpi=110)
+    colours = {}  # arms sharing a label (seeds of one arm) share a colour and one legend entry
     for arm in arms:
         x = [r["frames"] for r in arm.rows]
-        line = axes[0].plot(x, [r["eval/completion_rate"] for r in arm.rows], "o-", ms=3, label=arm.label)[0]
-        axes[1].plot(x, [r["eval/gates"] for r in arm.rows], "o-", ms=3, color=line.get_color(), label=arm.label)
+        first = arm.label not in colours
+        style = {"label": arm.label if first else None, "color": colours.get(arm.label)}
+        line = axes[0].plot(x, [r["eval/completion_rate"] for r in arm.rows], "o-", ms=3, **style)[0]
+        colours.setdefault(arm.label, line.get_color())
+        axes[1].plot(x, [r["eval/gates"] for r in arm.rows], "o-", ms=3, color=line.get_color())
         axes[2].plot(x, [r.get("eval/lap_time_s", math.nan) for r in arm.rows], "o-", ms=3, color=line.get_color())
         if arm.imitation_frames:
             for ax in axes:
@@ -140,5 +145,42 @@ def results_table(arms: list[Arm]) -> str:
             _cell(e.get("lap_time_median_s")),
             _cell(e.get("baseline_lap_time_median_s")),
             _cell(e.get("lap_time_ratio_to_baseline"), "{:.2f}x"),
+        ]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def seeds_table(arms: list[Arm]) -> str:
+    """A Markdown table with one row per label: arms that share a label are seeds of one arm.
+
+    Each cell lists the seeds' final evaluations in the order given ("100% / 95% / 100%"), then the
+    arm's totals: laps and collisions over all its episodes, the median of the seeds' median laps and
+    ratios. Arms without an ``eval.json`` count as "-".
+    """
+    groups: dict[str, list[Arm]] = {}
+    for arm in arms:
+        groups.setdefault(arm.label, []).append(arm)
+    head = "| arm | seeds | laps per seed | all episodes: laps | gate hits | rival hits | median lap per seed (s) | ratio per seed | median ratio |"
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for label, group in groups.items():
+        evals = [a.evaluation for a in group]
+        done = [e for e in evals if e]
+        episodes = sum(e["episodes"] for e in done)
+
+        def total(fn):
+            return "-" if not episodes else f"{sum(fn(e) for e in done) / episodes:.0%}"
+
+        def per_seed(fn, fmt):
+            return " / ".join("-" if not e else _cell(fn(e), fmt) for e in evals)
+
+        ratios = [e["lap_time_ratio_to_baseline"] for e in done if e.get("lap_time_ratio_to_baseline")]
+        lines.append("| " + " | ".join([
+            label, str(len(group)),
+            per_seed(lambda e: e["completion_rate"] * 100, "{:.0f}%"),
+            total(lambda e: e["completion_rate"] * e["episodes"]),
+            total(lambda e: e.get("collisions_by_cause", {}).get("gate", 0)),
+            total(lambda e: e.get("collisions_by_cause", {}).get("drone", 0)),
+            per_seed(lambda e: e.get("lap_time_median_s"), "{:.2f}"),
+            per_seed(lambda e: e.get("lap_time_ratio_to_baseline"), "{:.2f}x"),
+            _cell(statistics.median(ratios) if ratios else None, "{:.2f}x"),
         ]) + " |")
     return "\n".join(lines) + "\n"

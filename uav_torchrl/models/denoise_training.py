@@ -143,5 +143,5 @@ def train_denoise(data_dir: Path, out_dir: Path, params: dict, seed: int) -> dic
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out_dir / "denoise.pt", buf.getvalue())
     atomic_write_json(out_dir / "denoise_metrics.json", metrics)
-    metrics["weights"] = str(out_dir / "denoise.pt")
+    metrics["files"] = [str(out_dir / "denoise.pt")]
     return metrics

@@ -14,9 +14,11 @@ The net is ``transforms.pointnet.PointSegNet``: a plain PointNet encoder plus, b
 features (``moments``; without them far gates and drones were much worse, at half the CPU cost).
 Loss: cross-entropy weighted by ``freq ** -class_weight_power``; Adam with a one-cycle schedule; yaw
 and roll/pitch augmentation. Metrics are IoUs over the valid downsampled points of ALL held-out scans
-pooled (not a per-scan mean). The shipped ``transforms/weights`` came from these DEFAULTS:
+pooled (not a per-scan mean). The shipped ``pointnet_encoder.pt`` came from these DEFAULTS:
 ``uav-dataset seed=7 out=DATA`` (conf/dataset.yaml: 4,000 train / 1,000 val scans, 768 rays, random tracks,
-the rival started 1-12 m ahead per episode) then ``uav-pretrain task=segment data=DATA`` (seed 0).
+the rival started 1-12 m ahead per episode) then ``uav-pretrain task=segment data=DATA`` (seed 0); the
+shipped ``segment.pt`` is that net fine-tuned with the encoder frozen (``init``, ``freeze_encoder``) on
+16,000 more scans (``extra_train``, ``drone_repeat=3``): the commands are in BENCHMARKS.md.
 """
 
 from __future__ import annotations
@@ -192,7 +194,7 @@ def train_segmentation(data_dir: Path, out_dir: Path, params: dict | None = None
     """Train ``PointSegNet`` on ``data_dir`` (``load_scans`` format), write the weights, return metrics.
 
     In: ``data_dir`` with ``train/`` and ``val/``; ``out_dir`` for ``segment.pt`` and
-    ``pointnet_encoder.pt`` (written atomically) and ``segment_metrics.json``; ``params`` overriding
+    ``pointnet_encoder.pt`` (written atomically; not with ``freeze_encoder``) and ``segment_metrics.json``; ``params`` overriding
     :data:`DEFAULTS` (epochs, lr, batch_size, num_points, voxel_size, widths, ...); ``seed``.
     Out: metrics dict: held-out ``background_iou``, ``gate_iou``, ``drone_iou``, ``miou``, the
     ``ground_removal`` baseline, per-epoch ``train_loss``, counts, params and timings.
@@ -272,8 +274,9 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = {"voxel_size": vs, "num_points": m, "subsample": "random", "origin": [0.0, 0.0, 0.0], "seed": seed,
             "classes": list(CLASSES), "gate_iou": metrics["gate_iou"], "drone_iou": metrics["drone_iou"]}
-    metrics["files"] = [str(save_weights(model, "segment", out_dir / SEGMENT_FILE, meta)),
-                        str(save_weights(model.encoder, "pointnet_encoder", out_dir / ENCODER_FILE, meta))]
+    metrics["files"] = [str(save_weights(model, "segment", out_dir / SEGMENT_FILE, meta))]
+    if not p["freeze_encoder"]:  # a frozen encoder is the init's: its file (and digest) must stay the one shipped
+        metrics["files"].append(str(save_weights(model.encoder, "pointnet_encoder", out_dir / ENCODER_FILE, meta)))
     tmp = out_dir / f".segment_metrics.json.{os.getpid()}.tmp"
     tmp.write_text(json.dumps(metrics, indent=2))
     os.replace(tmp, out_dir / "segment_metrics.json")
