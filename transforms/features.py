@@ -33,9 +33,13 @@ class PointNetFeatures(CloudTransform):
         in_keys, out_keys = [tuple(k) if isinstance(k, list) else k for k in in_keys], [tuple(k) if isinstance(k, list) else k for k in out_keys]
         if len(in_keys) != 2 or len(out_keys) != 1:
             raise ValueError(f"PointNetFeatures takes in_keys [points, mask] and one out_key, got {in_keys}, {out_keys}")
+        if (encoder is None) == (weights is None):  # a random frozen encoder would differ in every process
+            raise ValueError("PointNetFeatures needs exactly one of encoder= or weights= (or use .pretrained())")
         super().__init__(in_keys=in_keys, out_keys=out_keys)
         if encoder is None:
-            encoder = load_pointnet_encoder(weights) if weights is not None else PointNetEncoder()
+            encoder = load_pointnet_encoder(weights)
+        if not isinstance(encoder, PointNetEncoder):
+            raise ValueError(f"encoder must be a transforms.PointNetEncoder, got {type(encoder).__name__}")
         self.encoder = encoder.eval()
         for p in self.encoder.parameters():
             p.requires_grad_(False)

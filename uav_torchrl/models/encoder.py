@@ -84,7 +84,9 @@ def policy_pipeline(chain: list[dict] | None, model) -> list[dict]:
     if enc.pretrained == SHIPPED and _writes_features(chain):
         return chain
     stage = {"name": "PointNetFeatures", "in_keys": [list(k) for k in enc.keys], "out_keys": [list(FEATURES_KEY)]}
-    if enc.pretrained != SHIPPED:
+    if enc.pretrained == SHIPPED:
+        stage["pretrained"] = True  # PointNetFeatures.pretrained(): transforms/weights/pointnet_encoder.pt
+    else:
         stage["weights"] = enc.pretrained
     return chain + [stage]
 

@@ -1,0 +1,50 @@
+"""PointNetFeatures: the frozen encoder's global feature per frame, and the policy chain that adds it."""
+
+import pytest
+import torch
+from torchrl.envs import Compose, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from transforms import PointNetEncoder, PointNetFeatures, VoxelDownsample, load_pointnet_encoder
+from transforms.testing import RandomCloudEnv
+from uav_torchrl.envs.pipeline import build_pipeline
+from uav_torchrl.models.encoder import policy_pipeline
+from uav_torchrl.models.policy import ModelParams
+from uav_torchrl.params import build
+
+
+def test_features_in_env_specs_batch_dims_reset_and_values():
+    torch.manual_seed(0)
+    enc = PointNetEncoder(widths=(16, 32)).eval()
+    feats = PointNetFeatures(encoder=enc, in_keys=[("lidar", "points_ds"), ("lidar", "mask_ds")])
+    env = TransformedEnv(RandomCloudEnv(n_points=200, batch_size=(3,), seed=1), Compose(VoxelDownsample(0.5, 64), feats))
+    check_env_specs(env)
+    assert env.observation_spec["lidar", "features"].shape == (3, 32)
+    td = env.reset()  # runs on reset too
+    with torch.no_grad():
+        expected = enc(td["lidar", "points_ds"], td["lidar", "mask_ds"])[0]
+    torch.testing.assert_close(td["lidar", "features"], expected)
+    assert env.rollout(2)["next", "lidar", "features"].shape == (3, 2, 32)
+
+
+def test_features_need_an_encoder_or_weights(tmp_path):
+    with pytest.raises(ValueError, match="exactly one of encoder= or weights="):
+        PointNetFeatures()  # a random frozen encoder would differ in every collector process
+    with pytest.raises(ValueError, match="not found"):
+        PointNetFeatures(weights=tmp_path / "missing.pt")
+    with pytest.raises(ValueError, match="PointNetEncoder"):
+        PointNetFeatures(encoder=torch.nn.Linear(3, 3))
+
+
+@pytest.mark.parametrize("pretrained", ["shipped", "file"])
+def test_a_policy_chain_without_segmentation_features_reads_the_pretrained_encoder(pretrained, tmp_path):
+    """transforms=raw (no PointSegmentation features): the added stage is the shipped (or given) encoder."""
+    from transforms.pointnet import WEIGHTS_DIR
+
+    weights = "shipped" if pretrained == "shipped" else str(WEIGHTS_DIR / "pointnet_encoder.pt")
+    model = build(ModelParams, {"encoder": {"pretrained": weights, "points_key": ["lidar", "points_ds"],
+                                            "mask_key": ["lidar", "mask_ds"]}}, "model")
+    chain = build_pipeline(policy_pipeline([{"name": "VoxelDownsample", "voxel_size": 0.15, "max_points": 512}], model))
+    stage, shipped = chain[-1], load_pointnet_encoder().state_dict()
+    assert isinstance(stage, PointNetFeatures)
+    assert all(torch.equal(v, shipped[k]) for k, v in stage.encoder.state_dict().items())
