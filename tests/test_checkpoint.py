@@ -71,3 +71,9 @@ def test_a_re_evaluation_with_retrained_weights_is_recorded_and_then_loads_quiet
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         load_policy(tmp_path / "old.pt")
+
+
+@pytest.mark.parametrize("name", ["ppo_pointnet_soccer_easy.pt", "ppo_pointnet_random_tracks.pt"])
+def test_the_shipped_checkpoints_know_the_shipped_weights(name):
+    """Retraining a transforms/weights file must come with a re-evaluation of the shipped policies."""
+    assert weights_mismatches(load_checkpoint(SHIPPED.parent / name)) == []
