@@ -1,0 +1,4 @@
+- seed=1
+- model=mlp
+- transforms=none
+- collector.total_frames=65536

@@ -1,0 +1,4 @@
+- seed=2
+- model=mlp
+- transforms=none
+- collector.total_frames=65536

@@ -1,0 +1,3 @@
+- seed=0
+- transforms=raw
+- collector.total_frames=32768

@@ -1,0 +1,3 @@
+- seed=1
+- transforms=raw
+- collector.total_frames=32768
