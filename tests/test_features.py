@@ -48,3 +48,15 @@ def test_a_policy_chain_without_segmentation_features_reads_the_pretrained_encod
     stage, shipped = chain[-1], load_pointnet_encoder().state_dict()
     assert isinstance(stage, PointNetFeatures)
     assert all(torch.equal(v, shipped[k]) for k, v in stage.encoder.state_dict().items())
+
+
+def test_the_weights_a_run_reads():
+    from uav_torchrl.models.encoder import weights_read
+    import yaml
+    from uav_torchrl.envs.config import CONF_DIR
+
+    full = yaml.safe_load((CONF_DIR / "transforms" / "full.yaml").read_text())["transforms"]
+    pointnet = build(ModelParams, {}, "model")
+    assert weights_read(policy_pipeline(full, pointnet), pointnet) == {"denoise.pt", "segment.pt", "pointnet_encoder.pt"}
+    mlp = build(ModelParams, {"use_features": False}, "model")
+    assert weights_read(policy_pipeline([], mlp), mlp) == set()

@@ -37,6 +37,7 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path):
     assert first.returncode == 0, first.stderr[-3000:]
     state = load_checkpoint(out / "checkpoints" / "last.pt")
     assert state["frames"] == 512 and state["batches"] == 2
+    assert state["weights"] == {}  # a state-only run reads no shipped weights: none to check at load
     actor, config = load_actor(out / "checkpoints" / "final.pt")
     td = TensorDict({"state": torch.randn(5, 25)}, [5])
     again, _ = load_actor(out / "checkpoints" / "final.pt")
@@ -186,7 +187,9 @@ def test_pointnet_fine_tuned_end_to_end_trains_the_encoder_and_evaluates(tmp_pat
     from transforms.pointnet import load_pointnet_encoder
 
     shipped = load_pointnet_encoder().state_dict()
-    trained = load_checkpoint(out / "checkpoints" / "final.pt")["actor"]
+    state = load_checkpoint(out / "checkpoints" / "final.pt")
+    assert set(state["weights"]) == {"pointnet_encoder.pt"}  # the raw chain reads the encoder file only
+    trained = state["actor"]
     enc = {k.split("module.encoder.", 1)[1]: v for k, v in trained.items() if "module.encoder." in k}
     assert set(enc) == set(shipped)
     assert any(not torch.equal(enc[k], shipped[k]) for k in shipped)  # fine-tuned, starting from the shipped one

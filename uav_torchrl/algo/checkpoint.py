@@ -15,15 +15,16 @@ from ..logging.files import atomic_write_bytes
 FORMAT = "uav-torchrl-ppo-v1"
 
 
-def shipped_weights_digests() -> dict[str, str]:
-    """SHA-256 (first 16 hex digits) of each file in ``transforms/weights/``, by file name.
+def shipped_weights_digests(names=None) -> dict[str, str]:
+    """SHA-256 (first 16 hex digits) of each file in ``transforms/weights/`` (or of those in ``names``).
 
     A chain or encoder built with ``pretrained`` reads those files, so a checkpoint records what they
     held at training time: retrained weights would silently give the policy other features.
     """
     from transforms.pointnet import WEIGHTS_DIR
 
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()[:16] for p in sorted(WEIGHTS_DIR.glob("*.pt"))}
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()[:16] for p in sorted(WEIGHTS_DIR.glob("*.pt"))
+            if names is None or p.name in names}
 
 
 def weights_mismatches(state: dict) -> list[str]:

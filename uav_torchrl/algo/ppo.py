@@ -21,7 +21,7 @@ from tqdm import tqdm
 from ..envs.torchrl_env import EnvFactory
 from ..logging.files import atomic_write_json
 from ..logging.metrics import MetricsLogger, plot_curves
-from ..models.encoder import policy_pipeline
+from ..models.encoder import policy_pipeline, weights_read
 from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict
 from .checkpoint import load_checkpoint, save_checkpoint, shipped_weights_digests
@@ -78,7 +78,7 @@ def train(cfg, out_dir: Path) -> dict:
     device = resolve_device(cfg.device)
     config = to_dict(cfg)
     pipeline = policy_pipeline(config.get("transforms"), cfg.model)
-    weights = shipped_weights_digests()  # what the chain and encoder read at the start; in every checkpoint
+    weights = shipped_weights_digests(weights_read(pipeline, cfg.model))  # read at the start; in every checkpoint
     make_env = EnvFactory(config, pipeline=pipeline)
     if cfg.train.record_every_episodes:
         train_env = EnvFactory(config, pipeline=pipeline,

@@ -9,6 +9,12 @@ from __future__ import annotations
 import transforms as T
 
 AVAILABLE = ("LidarNoise", "VoxelDownsample", "GroundRemoval", "ScoreDenoise", "PointSegmentation", "PointNetFeatures")
+SHIPPED_FILES = {"ScoreDenoise": "denoise.pt", "PointSegmentation": "segment.pt", "PointNetFeatures": "pointnet_encoder.pt"}
+
+
+def shipped_weights_read(spec: list[dict]) -> set[str]:
+    """The ``transforms/weights`` files the chain of ``spec`` reads: those of its ``pretrained: true`` entries."""
+    return {SHIPPED_FILES[e["name"]] for e in spec if e.get("pretrained") and e.get("name") in SHIPPED_FILES}
 
 
 def build_pipeline(spec: list[dict]) -> list:

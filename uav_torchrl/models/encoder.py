@@ -17,7 +17,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from transforms.pointnet import PointNetEncoder, load_pointnet_encoder, masked_max_pool
+from transforms.pointnet import ENCODER_FILE, PointNetEncoder, load_pointnet_encoder, masked_max_pool
 
 __all__ = ["EncoderParams", "FEATURES_KEY", "build_encoder", "policy_pipeline", "encoder_modules"]
 
@@ -89,6 +89,17 @@ def policy_pipeline(chain: list[dict] | None, model) -> list[dict]:
     else:
         stage["weights"] = enc.pretrained
     return chain + [stage]
+
+
+def weights_read(pipeline: list[dict], model) -> set[str]:
+    """The ``transforms/weights`` files a run with this env ``pipeline`` and ``model`` reads: its chain's
+    pretrained stages, and the shipped encoder when the policy builds one (none for a state-only run)."""
+    from ..envs.pipeline import shipped_weights_read
+
+    files = shipped_weights_read(pipeline)
+    if model.use_features and model.encoder.pretrained == SHIPPED:
+        files.add(ENCODER_FILE)
+    return files
 
 
 class _Encode(nn.Module):
