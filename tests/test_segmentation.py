@@ -281,6 +281,8 @@ def test_fine_tuning_with_a_frozen_encoder_keeps_the_encoder_file(tmp_path):
         train_segmentation(data, tmp_path / "bad", {**small, "drone_repeat": 0})
     with pytest.raises(ValueError, match="not found"):
         train_segmentation(data, tmp_path / "bad", {**small, "init": str(tmp_path / "missing.pt")})
+    with pytest.raises(FileNotFoundError, match="extra_train"):
+        train_segmentation(data, tmp_path / "bad", {**small, "extra_train": [str(tmp_path / "nowhere")]})
 
 
 def test_uav_pretrain_cli_lists_the_files_to_ship(tmp_path):
