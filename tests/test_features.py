@@ -60,3 +60,23 @@ def test_the_weights_a_run_reads():
     assert weights_read(policy_pipeline(full, pointnet), pointnet) == {"denoise.pt", "segment.pt", "pointnet_encoder.pt"}
     mlp = build(ModelParams, {"use_features": False}, "model")
     assert weights_read(policy_pipeline([], mlp), mlp) == set()
+
+
+def test_feature_scale_multiplies_the_features_the_heads_read():
+    from tensordict import TensorDict
+
+    from uav_torchrl.models.policy import make_actor_critic
+
+    torch.manual_seed(0)
+    _, plain = make_actor_critic(19, build(ModelParams, {}, "model"))
+    torch.manual_seed(0)
+    _, damped = make_actor_critic(19, build(ModelParams, {"feature_scale": 0.1}, "model"))
+    assert plain.state_dict().keys() == damped.state_dict().keys()  # a setting, not a weight
+    for p in (*plain.parameters(), *damped.parameters()):  # non-zero feature weights, so features count
+        torch.nn.init.normal_(p, std=0.1)
+    damped.load_state_dict(plain.state_dict())
+    state, features = torch.randn(5, 19), torch.rand(5, 256)
+    value = lambda critic, f: critic(TensorDict({"state": state, ("lidar", "features"): f}, [5]))["state_value"]  # noqa: E731
+    torch.testing.assert_close(value(damped, features), value(plain, 0.1 * features))
+    with pytest.raises(ValueError, match="feature_scale"):
+        build(ModelParams, {"feature_scale": 0.0}, "model")

@@ -53,6 +53,10 @@ class ModelParams:
     distribution: str = "tanh_normal"  # tanh_normal (bounded) | normal (the paper; the env clips)
     use_features: bool = True  # read ("lidar", "features"); false = state-only MLP
     feature_dim: int = 256
+    # the features are multiplied by this before the heads: with Adam each zero-initialised feature weight
+    # moves ~lr per step whatever its gradient, so the first updates shift the policy in proportion to the
+    # features' size; < 1 damps that (the raw-cloud ablation collapsed at its first actor update)
+    feature_scale: float = 1.0
     std: StdSchedule = field(default_factory=StdSchedule)
     encoder: EncoderParams = field(default_factory=EncoderParams)
 
@@ -61,6 +65,8 @@ class ModelParams:
             raise ValueError(f"model.distribution must be one of {DISTRIBUTIONS}, got {self.distribution!r}")
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
             raise ValueError(f"model.hidden must be a non-empty list of positive sizes, got {self.hidden}")
+        if not self.feature_scale > 0:
+            raise ValueError(f"model.feature_scale must be > 0, got {self.feature_scale}")
 
 
 def state_scale(state_dim: int) -> torch.Tensor:
@@ -87,15 +93,18 @@ class Head(nn.Module):
     warm start on the state, PPO learns what the point cloud adds, e.g. the rival).
     """
 
-    def __init__(self, state_dim: int, feature_dim: int, hidden: list, out_dim: int):
+    def __init__(self, state_dim: int, feature_dim: int, hidden: list, out_dim: int, feature_scale: float = 1.0):
         super().__init__()
         self.register_buffer("scale", state_scale(state_dim))
+        self.feature_scale = float(feature_scale)  # a setting of the config, not a weight (not in the state dict)
         self.net = mlp(state_dim + feature_dim, hidden, out_dim)
         if feature_dim:
             with torch.no_grad():
                 self.net[0].weight[:, state_dim:].zero_()
 
     def forward(self, state: torch.Tensor, *features: torch.Tensor) -> torch.Tensor:
+        if self.feature_scale != 1.0:
+            features = [f * self.feature_scale for f in features]
         return self.net(torch.cat([state / self.scale, *features], dim=-1))
 
 
@@ -130,9 +139,9 @@ def make_actor_critic(state_dim: int, params: ModelParams) -> tuple[Probabilisti
     """The PPO actor (``ProbabilisticActor``) and critic (``ValueOperator``)."""
     in_keys = ["state", FEATURES_KEY] if params.use_features else ["state"]
     feat = params.feature_dim if params.use_features else 0
-    gaussian = GaussianHead(Head(state_dim, feat, params.hidden, 4), 4, params.std)
+    gaussian = GaussianHead(Head(state_dim, feat, params.hidden, 4, params.feature_scale), 4, params.std)
     module = TensorDictModule(gaussian, in_keys=in_keys, out_keys=["loc", "scale"])
-    critic = ValueOperator(Head(state_dim, feat, params.hidden, 1), in_keys=in_keys)
+    critic = ValueOperator(Head(state_dim, feat, params.hidden, 1, params.feature_scale), in_keys=in_keys)
     if params.use_features and not params.encoder.freeze:
         actor_enc, critic_enc = encoder_modules(params.encoder)
         if actor_enc.module.encoder.out_dim != feat:
