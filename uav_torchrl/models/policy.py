@@ -93,6 +93,8 @@ class Head(nn.Module):
     warm start on the state, PPO learns what the point cloud adds, e.g. the rival).
     """
 
+    feature_scale = 1.0  # the class default also serves heads pickled before the setting existed
+
     def __init__(self, state_dim: int, feature_dim: int, hidden: list, out_dim: int, feature_scale: float = 1.0):
         super().__init__()
         self.register_buffer("scale", state_scale(state_dim))
