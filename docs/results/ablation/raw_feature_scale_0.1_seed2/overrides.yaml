@@ -1,0 +1,4 @@
+- seed=2
+- transforms=raw
+- model.feature_scale=0.1
+- collector.total_frames=65536
