@@ -27,16 +27,17 @@ def shipped_weights_digests(names=None) -> dict[str, str]:
             if names is None or p.name in names}
 
 
-def weights_mismatches(state: dict) -> list[str]:
+def weights_mismatches(state: dict, now: dict[str, str] | None = None) -> list[str]:
     """One message per shipped weights file that differs from the one the checkpoint was trained with.
 
     Weights the checkpoint was re-evaluated with after training (``record_weights_validation``) count
-    as its own: they raise no message.
+    as its own: they raise no message. ``now``: the current ``shipped_weights_digests()``, if the caller
+    already has them (hashed here otherwise).
     """
     recorded = state.get("weights")
     if not recorded:  # a checkpoint from before the digests were recorded
         return []
-    now = shipped_weights_digests()
+    now = shipped_weights_digests() if now is None else now
     if any(entry["weights"] == now for entry in state.get("weights_validated", [])):
         return []
     return [f"transforms/weights/{name} is {now.get(name, 'missing')}, but this checkpoint was trained with "
@@ -66,17 +67,22 @@ def record_weights_validation(checkpoint: str | Path, eval_json: str | Path) -> 
         raise ValueError(f"{eval_json} evaluates {summary.get('checkpoint')!r}, not {str(checkpoint)!r}")
     if not summary.get("weights_mismatch"):
         raise ValueError(f"{eval_json} lists no changed weights: {checkpoint} already loads them as its own")
-    if summary.get("weights") != shipped_weights_digests():
+    now = shipped_weights_digests()
+    if summary.get("weights") != now:
         raise ValueError(f"{eval_json} was evaluated with weights {summary.get('weights')}, not the current "
-                         f"{shipped_weights_digests()}: evaluate again")
+                         f"{now}: evaluate again")
     state = load_checkpoint(checkpoint)
-    entry = {"weights": summary["weights"], "eval": {k: summary.get(k) for k in VALIDATION_KEYS},
-             "eval_file": str(eval_json)}
+    entry = {"weights": now, "eval": {k: summary.get(k) for k in VALIDATION_KEYS}, "eval_file": str(eval_json)}
     state["weights_validated"] = [*state.get("weights_validated", []), entry]
+    _write_state(checkpoint, state)
+    return entry
+
+
+def _write_state(path: str | Path, state: dict) -> Path:
+    """``torch.save`` of a checkpoint's state, written atomically (a crash leaves the previous file)."""
     buf = io.BytesIO()
     torch.save(state, buf)
-    atomic_write_bytes(checkpoint, buf.getvalue())
-    return entry
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def save_checkpoint(path: str | Path, *, actor, critic, optimizer, frames: int, batches: int, config: dict,
@@ -99,9 +105,7 @@ def save_checkpoint(path: str | Path, *, actor, critic, optimizer, frames: int, 
         "weights": shipped_weights_digests() if weights is None else weights,
         "torch_rng": torch.get_rng_state(),
     }
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    return atomic_write_bytes(path, buf.getvalue())
+    return _write_state(path, state)
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -120,10 +124,11 @@ def load_policy(path: str | Path):
     return policy_from_state(load_checked(path)[0])
 
 
-def load_checked(path: str | Path) -> tuple[dict[str, Any], list[str]]:
-    """The checkpoint, and one message per shipped weights file changed since it was trained (each warned)."""
+def load_checked(path: str | Path, now: dict[str, str] | None = None) -> tuple[dict[str, Any], list[str]]:
+    """The checkpoint, and one message per shipped weights file changed since it was trained (each warned);
+    ``now`` as in ``weights_mismatches``."""
     state = load_checkpoint(path)
-    mismatches = weights_mismatches(state)
+    mismatches = weights_mismatches(state, now)
     for message in mismatches:
         warnings.warn(f"{path}: {message}", stacklevel=3)
     return state, mismatches

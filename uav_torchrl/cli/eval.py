@@ -17,7 +17,6 @@ is then switched off (it would fly the same line) and the baseline lap time is t
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from pathlib import Path
@@ -49,15 +48,13 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     is_baseline = cfg.checkpoint == "baseline"
     rival = to_dict(cfg.rival)
     if is_baseline:
-        limits = cfg.baseline
-        rival["enabled"] = rival["enabled"] and limits.with_rival  # at the same limits: the same line
+        rival["enabled"] = rival["enabled"] and cfg.baseline.with_rival  # at the same limits: the same line
         env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
-        planner = dataclasses.replace(cfg.rival, **{k: v for k, v in (("max_speed", limits.max_speed),
-                                                                       ("max_accel", limits.max_accel)) if v is not None})
-        policy = BaselinePolicy(env, planner, tracking=limits.tracking)
+        policy = BaselinePolicy(env, cfg.baseline.planner(cfg.rival), tracking=cfg.baseline.tracking)
         unwrapped = env
     else:
-        state, weights_mismatch = load_checked(cfg.checkpoint)
+        weights = shipped_weights_digests()  # hashed once: checked against the checkpoint, then in eval.json
+        state, weights_mismatch = load_checked(cfg.checkpoint, weights)
         actor, critic, train_config = policy_from_state(state)
         model = build(ModelParams, train_config["model"], "model")
         env_config = to_dict(cfg)
@@ -112,7 +109,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     summary["track"] = track.name
     if not is_baseline:  # the shipped weights the chain read, against those it was trained with
         summary["weights_mismatch"] = weights_mismatch
-        summary["weights"] = shipped_weights_digests()
+        summary["weights"] = weights
     atomic_write_json(out_dir / "eval.json", summary)
     if cfg.plot:
         lap = summary["lap_time_median_s"]

@@ -7,6 +7,7 @@ a value of the wrong type fails at composition, and ``validate`` builds the data
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -48,6 +49,11 @@ class BaselineEvalParams:
                 raise ValueError(f"baseline.{name} must be > 0 or null, got {value}")
         if self.tracking not in ("time", "path"):
             raise ValueError(f"baseline.tracking must be one of time, path; got {self.tracking!r}")
+
+    def planner(self, rival: RivalParams) -> RivalParams:
+        """The rival's planner parameters with these limits where they are set."""
+        limits = {"max_speed": self.max_speed, "max_accel": self.max_accel}
+        return dataclasses.replace(rival, **{k: v for k, v in limits.items() if v is not None})
 
 
 @dataclass

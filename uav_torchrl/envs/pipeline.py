@@ -7,9 +7,12 @@
 from __future__ import annotations
 
 import transforms as T
+from transforms.denoise import WEIGHTS_PATH
+from transforms.pointnet import ENCODER_FILE
+from transforms.segmentation import SEGMENT_FILE
 
 AVAILABLE = ("LidarNoise", "VoxelDownsample", "GroundRemoval", "ScoreDenoise", "PointSegmentation", "PointNetFeatures")
-SHIPPED_FILES = {"ScoreDenoise": "denoise.pt", "PointSegmentation": "segment.pt", "PointNetFeatures": "pointnet_encoder.pt"}
+SHIPPED_FILES = {"ScoreDenoise": WEIGHTS_PATH.name, "PointSegmentation": SEGMENT_FILE, "PointNetFeatures": ENCODER_FILE}
 
 
 def shipped_weights_read(spec: list[dict]) -> set[str]:

@@ -94,7 +94,7 @@ def policy_pipeline(chain: list[dict] | None, model) -> list[dict]:
 def weights_read(pipeline: list[dict], model) -> set[str]:
     """The ``transforms/weights`` files a run with this env ``pipeline`` and ``model`` reads: its chain's
     pretrained stages, and the shipped encoder when the policy builds one (none for a state-only run)."""
-    from ..envs.pipeline import shipped_weights_read
+    from ..envs.pipeline import shipped_weights_read  # lazily: uav_torchrl.envs loads pybullet
 
     files = shipped_weights_read(pipeline)
     if model.use_features and model.encoder.pretrained == SHIPPED:

@@ -219,9 +219,13 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
     m, vs = int(p["num_points"]), float(p["voxel_size"])
     repeat = check_int_at_least("drone_repeat", p["drone_repeat"], 1)
     model = _initial_model(p)  # before the data: a bad init file or extra dataset fails at once
-    for extra in map(Path, p["extra_train"]):
-        if not (extra / "meta.json").is_file():
-            raise FileNotFoundError(f"extra_train: {extra} is not a scan dataset (no meta.json; make one with uav-dataset)")
+    from ..data.scans import read_meta
+
+    for extra in p["extra_train"]:
+        try:
+            read_meta(extra)
+        except FileNotFoundError as err:
+            raise FileNotFoundError(f"extra_train: {err}") from None
     parts = [prepare_split(_load(d, "train"), m, vs, p["spurious_m"], p["max_train"])
              for d in [data_dir, *map(Path, p["extra_train"])]]
     xt, mt, yt = (torch.cat(t) for t in zip(*parts))
