@@ -13,7 +13,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 from ._base import CloudTransform, cloud_batch_shape, mask_spec
 from ._checks import check_cloud, check_keys
 from ._compact import valid_subset
-from .pointnet import WEIGHTS_DIR, PointSegNet, load_weights, masked_max_pool
+from .pointnet import WEIGHTS_DIR, PointSegNet, load_weights
 
 __all__ = ["PointSegmentation", "segment_points", "load_segmentation_model", "CLASSES"]
 
@@ -80,16 +80,15 @@ def segment_points(
     subset = valid_subset(msk) if b == 1 else None  # one cloud (an env step): its valid points only
     with torch.no_grad():
         if subset is None:
-            logits, _, last = model(pts, msk)
-            labels = torch.where(msk, logits.argmax(dim=-1), 0)
+            labels, deep = model.predict(pts, msk)
         else:
-            logits, _, last = model(pts[:, subset], msk[:, subset])
+            sub_labels, deep = model.predict(pts[:, subset], msk[:, subset])
             labels = torch.zeros(1, m, dtype=torch.long, device=points.device)
-            labels[:, subset] = logits.argmax(dim=-1)
+            labels[:, subset] = sub_labels
         keep = lut[labels] & msk
         out = (labels.reshape(*batch, m), keep.reshape(*batch, m))
         if return_features:
-            feats = masked_max_pool(last, keep if subset is None else keep[:, subset])
+            feats = model.kept_features(deep, keep if subset is None else keep[:, subset])
             out = (*out, feats.reshape(*batch, -1).to(points.dtype))
     return out
 

@@ -59,6 +59,10 @@ DEFAULTS = {
     "extra_train": (),  # more dataset directories whose train/ splits join the training scans
     "drone_repeat": 1,  # scans holding a drone point are seen this many times per epoch
     "init": None,  # a segment.pt to start from (fine-tuning) instead of a random init
+    "global_layer": None,  # encoder layer of the global feature (None: the init's, else the last)
+    "screen_width": None,  # > 0: a moment-free screen head (None: the init's, else 0); see PointSegNet
+    "screen_recall": 0.999,  # the screen's threshold keeps this share of the training gate/drone points
+    "screen_pos_weight": 10.0,  # BCE weight of gate/drone points in the screen's loss
     "freeze_encoder": False,  # keep the PointNet encoder fixed: pointnet_encoder.pt stays the same file
 }
 NUM_CLASSES = len(CLASSES)
@@ -136,8 +140,7 @@ def predict(model: PointSegNet, points, mask, batch_size: int = 256) -> torch.Te
     out = []
     with torch.no_grad():
         for i in range(0, len(points), batch_size):
-            logits = model(points[i : i + batch_size], mask[i : i + batch_size])[0]
-            out.append(logits.argmax(-1))
+            out.append(model.predict(points[i : i + batch_size], mask[i : i + batch_size])[0])
     return torch.cat(out) if out else torch.zeros(0, points.shape[1], dtype=torch.long)
 
 
@@ -164,6 +167,38 @@ def _class_weights(labels: torch.Tensor, power: float) -> torch.Tensor:
     return (w / w.mean()).float()
 
 
+def _screen_loss(screen: torch.Tensor, target: torch.Tensor, pos_weight: float) -> torch.Tensor:
+    """BCE of the screen's "gate or drone" logit over the labelled points (B*N,), target -1 ignored."""
+    ok = target >= 0
+    return F.binary_cross_entropy_with_logits(screen[ok], (target[ok] > 0).float(),
+                                              pos_weight=torch.tensor(pos_weight))
+
+
+def _screen_logits(model: PointSegNet, points, mask, batch_size: int = 256) -> torch.Tensor:
+    model.eval()
+    with torch.no_grad():
+        return torch.cat([model.outputs(points[i : i + batch_size], mask[i : i + batch_size])["screen"]
+                          for i in range(0, len(points), batch_size)])
+
+
+def screen_threshold(model: PointSegNet, points, mask, labels, recall: float) -> float:
+    """The screen logit threshold that passes ``recall`` of the gate/drone points of these (training) scans."""
+    logits = _screen_logits(model, points, mask)
+    pos = logits[mask & (labels > 0)]
+    if pos.numel() == 0:
+        return 0.0
+    return float(torch.quantile(pos.double(), 1.0 - recall)) - 1e-6
+
+
+def screen_stats(model: PointSegNet, points, mask, labels) -> dict:
+    """How much the screen passes on held-out scans: recall of gate/drone points and the share of all valid points."""
+    passed = (_screen_logits(model, points, mask) > model.screen_threshold) & mask
+    obj = mask & (labels > 0)
+    return {"threshold": model.screen_threshold, "object_recall": float(passed[obj].float().mean()),
+            "passed_share": float(passed[mask].float().mean()),
+            "passed_per_scan": float(passed.sum(1).float().mean())}
+
+
 def _augment(points: torch.Tensor, yaw_deg: float, tilt_deg: float, gen: torch.Generator) -> torch.Tensor:
     """Rotate each body-frame cloud by a random yaw and roll/pitch: the same world seen at another attitude."""
     if yaw_deg <= 0 and tilt_deg <= 0:
@@ -179,12 +214,21 @@ def _augment(points: torch.Tensor, yaw_deg: float, tilt_deg: float, gen: torch.G
 
 
 def _initial_model(p: dict) -> PointSegNet:
-    """A fresh ``PointSegNet`` of the params' sizes, or the ``init`` file's net (its own sizes) to fine-tune."""
+    """A fresh ``PointSegNet`` of the params' sizes, or the ``init`` file's net (its own sizes) to fine-tune.
+
+    ``global_layer`` / ``screen_width`` given with ``init`` change its architecture: the init's weights
+    whose shapes still fit are copied (a new global layer re-learns ``global_proj``; a screen starts fresh).
+    """
+    arch = {k: p[k] for k in ("global_layer", "screen_width") if p[k] is not None}
     if p["init"] is None:
         model = PointSegNet(PointNetEncoder(widths=tuple(p["widths"])), tuple(p["head_widths"]), NUM_CLASSES,
-                            moments=tuple(p["moments"]))
+                            moments=tuple(p["moments"]), **arch)
     else:
-        model = load_segmentation_model(p["init"])
+        base = load_segmentation_model(p["init"])
+        model = PointSegNet.from_config({**base.config(), **arch})
+        own = model.state_dict()
+        fits = {k: v for k, v in base.state_dict().items() if k in own and own[k].shape == v.shape}
+        model.load_state_dict(fits, strict=False)
     if p["freeze_encoder"]:
         model.encoder.requires_grad_(False)
     return model
@@ -248,8 +292,11 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
         for i in range(0, n, bs):
             idx = perm[i : i + bs]
             x = _augment(xt[idx], float(p["augment_yaw_deg"]), float(p["augment_tilt_deg"]), gen)
-            logits = model(x, mt[idx])[0]
-            loss = F.cross_entropy(logits.reshape(-1, NUM_CLASSES), yt[idx].reshape(-1), weight=weights, ignore_index=-1)
+            out = model.outputs(x, mt[idx])
+            target = yt[idx].reshape(-1)
+            loss = F.cross_entropy(out["logits"].reshape(-1, NUM_CLASSES), target, weight=weights, ignore_index=-1)
+            if out["screen"] is not None:
+                loss = loss + _screen_loss(out["screen"].reshape(-1), target, float(p["screen_pos_weight"]))
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -262,7 +309,11 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
     bar.close()
     t_train = time.perf_counter() - t0 - t_prep
 
+    if model.screen_width:
+        model.screen_threshold = screen_threshold(model, xt, mt, yt, float(p["screen_recall"]))
     metrics = evaluate(model, xv, mv, yv)
+    if model.screen_width:
+        metrics["screen"] = screen_stats(model, xv, mv, yv)
     metrics["ground_removal"] = ground_removal_iou(xv, mv, yv)
     metrics.update(
         train_loss=losses,
