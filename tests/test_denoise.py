@@ -92,6 +92,23 @@ def test_knn_never_picks_invalid_points():
     assert torch.equal(exact.sort(-1).values, d.sort(-1).values)
 
 
+def test_k_smallest_selects_what_topk_selects_ties_and_infinities_included():
+    from transforms.denoise import _k_smallest
+
+    g = torch.Generator().manual_seed(5)
+    d = torch.rand(2, 40, 17, generator=g)
+    d[0, 3, :12] = float("inf")  # fewer than k finite candidates: the k-th is inf
+    d[1, 7, 2:6] = d[1, 7].min()  # a tie at the k-th smallest
+    for k in (1, 6):
+        values, idx = _k_smallest(d, k)
+        ref = d.topk(k, dim=-1, largest=False).values.sort(-1).values
+        assert torch.equal(values.sort(-1).values, ref)  # the k smallest values, whichever tied entry was picked
+        assert torch.equal(values, d.gather(-1, idx)) and bool((idx.diff(dim=-1) > 0).all())  # ascending indices
+    clean = torch.rand(3, 50, 9, generator=g)  # the one-pass case
+    values, idx = _k_smallest(clean, 4)
+    assert torch.equal(idx, clean.topk(4, dim=-1, largest=False).indices.sort(-1).values)
+
+
 def test_bad_inputs_raise_clearly(net, tmp_path):
     pts, mask = _cloud(2, 10)
     with pytest.raises(ValueError, match=r"shape \(\.\.\., N, 3\)"):

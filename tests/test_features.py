@@ -80,3 +80,25 @@ def test_feature_scale_multiplies_the_features_the_heads_read():
     torch.testing.assert_close(value(damped, features), value(plain, 0.1 * features))
     with pytest.raises(ValueError, match="feature_scale"):
         build(ModelParams, {"feature_scale": 0.0}, "model")
+
+
+def test_a_trained_encoder_runs_on_the_masked_points_only_with_the_padded_passs_values_and_gradients():
+    """The policy's end-to-end encoder (model.encoder.freeze=false) encodes only the kept points: the
+    padded masked pass's features and gradients, at a fraction of the cost."""
+    from uav_torchrl.models.encoder import _Encode
+    from transforms.pointnet import masked_max_pool
+
+    torch.manual_seed(0)
+    enc = PointNetEncoder(widths=(16, 32))
+    pts, mask = torch.randn(4, 3, 60, 3), torch.rand(4, 3, 60) < 0.2
+    mask[0, 0] = False  # a frame without a kept point: zeros
+    fast = _Encode(enc)(pts, mask)
+    fast.square().sum().backward()
+    grads = [p.grad.clone() for p in enc.parameters()]
+    enc.zero_grad()
+    slow = masked_max_pool(enc.point_features(pts.reshape(-1, 60, 3), mask.reshape(-1, 60))[1], mask.reshape(-1, 60))
+    slow.square().sum().backward()
+    torch.testing.assert_close(fast, slow.reshape(4, 3, -1))
+    assert not fast[0, 0].any()
+    for a, p in zip(grads, enc.parameters()):
+        torch.testing.assert_close(a, p.grad)

@@ -314,3 +314,65 @@ def test_segmentation_table_on_tiny_dataset(tmp_path):
     rows = segmentation_table(tiny_dataset(tmp_path / "scans"), repeats=3)
     assert [r["name"] for r in rows] == ["PointSegmentation", "GroundRemoval"]
     assert all(r["ms_per_scan"] > 0 for r in rows) and "gate_iou" in format_table(rows)
+
+
+# ---- the per-step speed options: a screen head and an early global layer ---------------------------------
+def screened_net(seed=0) -> PointSegNet:
+    torch.manual_seed(seed)
+    net = PointSegNet(PointNetEncoder(widths=(16, 32, 64)), (32, 16), moments=(1.0, 3.0), global_layer=1,
+                      screen_width=8).eval()
+    return net
+
+
+def test_local_moments_of_a_few_queries_equal_the_full_pass():
+    from transforms.pointnet import local_moments
+
+    g = torch.Generator().manual_seed(1)
+    pts, mask = torch.randn(2, 80, 3, generator=g) * 3, torch.rand(2, 80, generator=g) < 0.8
+    pts = torch.where(mask.unsqueeze(-1), pts, 0.0)
+    full = local_moments(pts, mask, (1.0, 3.0))
+    some = local_moments(pts, mask, (1.0, 3.0), queries=pts[:, 10:25])
+    torch.testing.assert_close(some, full[:, 10:25], rtol=1e-5, atol=1e-5)
+
+
+def test_screened_one_cloud_labels_equal_the_dense_pass_and_features_are_the_full_encoders():
+    """With a screen, one cloud runs the full head on the screen's points only: the same labels as the dense
+    batched pass; with global_layer < last, the policy features still come from the LAST encoder layer,
+    run on the kept points alone: what PointNetFeatures gives with the same encoder."""
+    from transforms import PointNetFeatures
+
+    net = screened_net()
+    g = torch.Generator().manual_seed(2)
+    pts, mask = torch.randn(3, 200, 3, generator=g) * 5, torch.rand(3, 200, generator=g) < 0.7
+    with torch.no_grad():
+        out = net.outputs(pts, mask)
+    net.screen_threshold = float(out["screen"][mask].median())  # a screen that passes half the points
+    passed = (out["screen"] > net.screen_threshold) & mask
+    assert 0 < int(passed.sum()) < int(mask.sum())  # the screen drops some points and passes others
+    dense = torch.where(passed, out["logits"].argmax(-1), 0)
+    labels, keep, feats = segment_points(pts, mask, net, keep_classes=(0, 1, 2), return_features=True)
+    assert torch.equal(labels, dense) and torch.equal(keep, mask)  # every class kept: keep == validity
+    for i in range(3):
+        one = segment_points(pts[i : i + 1], mask[i : i + 1], net, keep_classes=(1, 2), return_features=True)
+        assert torch.equal(one[0], dense[i : i + 1])
+        expect = PointNetFeatures(encoder=net.encoder)._call(
+            TensorDict({("lidar", "points_ds"): pts[i : i + 1], ("lidar", "keep"): one[1]}, [1]))["lidar", "features"]
+        torch.testing.assert_close(one[2], expect, rtol=1e-5, atol=1e-6)
+    assert feats.shape == (3, 64)
+
+
+def test_screen_and_global_layer_round_trip_through_the_weights_file(tmp_path):
+    from transforms.pointnet import save_weights
+    from transforms.segmentation import load_segmentation_model
+
+    net = screened_net()
+    net.screen_threshold = -0.25
+    save_weights(net, "segment", tmp_path / "segment.pt", {"voxel_size": 0.15})
+    back = load_segmentation_model(tmp_path / "segment.pt")
+    assert (back.global_layer, back.screen_width, back.screen_threshold) == (1, 8, -0.25)
+    pts, mask = torch.randn(1, 64, 3) * 4, torch.ones(1, 64, dtype=torch.bool)
+    assert torch.equal(segment_points(pts, mask, back)[0], segment_points(pts, mask, net)[0])
+    with pytest.raises(ValueError, match="global_layer"):
+        PointSegNet(PointNetEncoder(widths=(16, 32)), global_layer=2)
+    with pytest.raises(ValueError, match="screen_width"):
+        PointSegNet(PointNetEncoder(widths=(16, 32)), screen_width=-1)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torch import nn
@@ -62,10 +63,41 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
     pm = torch.cat([ms.new_zeros(b, h), ms, ms.new_zeros(b, w - h)], 1)
     d = (pad.unfold(2, w + 1, 1)[:, :, :m] - ps.unsqueeze(-1)).square_().sum(1)  # (b, m, w + 1)
     d = d.masked_fill_(~pm.unfold(1, w + 1, 1)[:, :m], math.inf)
-    dist, j = d.topk(min(k, w + 1), dim=-1, largest=False, sorted=False)
+    dist, j = _k_smallest(d, min(k, w + 1))
     nbr = torch.where(torch.isinf(dist), ar, (j + ar - h).clamp_(0, m - 1))
     orig = order.gather(1, nbr.reshape(b, -1)).view(b, m, -1)
     return torch.empty_like(orig).scatter_(1, order.unsqueeze(-1).expand_as(orig), orig)
+
+
+def _k_smallest(d: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(values, indices)`` of the k smallest entries of each row of ``d`` (..., W), indices ascending.
+
+    On the CPU, rows whose k-th smallest value is finite and not tied are selected with numpy's
+    ``partition`` (about half the time of ``topk`` on 512 x 65 rows); the others go through ``topk``.
+    Ascending indices make the choice independent of which rows took which route.
+    """
+    if d.device.type != "cpu" or d.requires_grad or d.numel() == 0:
+        dist, j = d.topk(k, dim=-1, largest=False, sorted=False)
+        j, order = j.sort(dim=-1)
+        return dist.gather(-1, order), j
+    dn = d.detach().contiguous().numpy()
+    w = dn.shape[-1]
+    kth = np.partition(dn, k - 1, axis=-1)[..., k - 1 : k]
+    sel = dn <= kth  # at least k per row; exactly k everywhere when the total is
+    flat = np.flatnonzero(sel)
+    if flat.size == sel.size // w * k and np.isfinite(kth).all():  # the common case: one pass, no per-row work
+        rows = flat.size // k
+        j = (flat.reshape(rows, k) - (np.arange(rows) * w)[:, None]).reshape(*dn.shape[:-1], k)
+        return torch.from_numpy(dn.reshape(-1)[flat].reshape(j.shape)), torch.from_numpy(j)
+    ok = (np.count_nonzero(sel, axis=-1) == k) & np.isfinite(kth[..., 0])
+    if ok.all():
+        j = np.nonzero(sel)[-1].reshape(*dn.shape[:-1], k)
+    else:
+        j = np.empty((*dn.shape[:-1], k), dtype=np.int64)
+        j[ok] = np.nonzero(sel[ok])[-1].reshape(-1, k)
+        rest = torch.from_numpy(np.ascontiguousarray(dn[~ok])).topk(k, dim=-1, largest=False, sorted=False).indices
+        j[~ok] = rest.sort(dim=-1).values.numpy()
+    return torch.from_numpy(np.take_along_axis(dn, j, -1)), torch.from_numpy(j)
 
 
 def _gather(values: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:

@@ -159,16 +159,20 @@ class PointNetEncoder(nn.Module):
         if self.tnet is not None:  # the T-Net mixes the points of a cloud: the full pass
             return self.forward(points, mask)[0]
         pts, msk, batch = self._flat(points, mask)
-        b, n = msk.shape
-        flat_mask = msk.reshape(b * n)
-        last = self.mlp(pts.reshape(b * n, self.in_dim)[flat_mask])[-1]  # (K, F), >= 0 (ReLU)
+        return self.compact_global(pts, msk).reshape(*batch, self.out_dim)
+
+    def compact_global(self, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """:meth:`global_features` of flat (B, N, in_dim) points and a bool (B, N) mask, unchecked and
+        differentiable (a policy trains the encoder through it); no T-Net. Not vmappable (the number of
+        valid points is data-dependent)."""
+        b, n = mask.shape
+        flat_mask = mask.reshape(b * n)
+        last = self.mlp(points.reshape(b * n, self.in_dim)[flat_mask])[-1]  # (K, F), >= 0 (ReLU)
         if b == 1:
-            glob = last.amax(dim=0, keepdim=True) if last.shape[0] else last.new_zeros(1, self.out_dim)
-        else:
-            cloud = torch.arange(b, device=points.device).repeat_interleave(n)[flat_mask]
-            index = cloud.unsqueeze(1).expand(-1, self.out_dim)
-            glob = last.new_zeros(b, self.out_dim).scatter_reduce_(0, index, last, "amax")
-        return glob.reshape(*batch, self.out_dim)
+            return last.amax(dim=0, keepdim=True) if last.shape[0] else last.new_zeros(1, self.out_dim)
+        cloud = torch.arange(b, device=points.device).repeat_interleave(n)[flat_mask]
+        index = cloud.unsqueeze(1).expand(-1, self.out_dim)
+        return last.new_zeros(b, self.out_dim).scatter_reduce(0, index, last, "amax")
 
 
 def _check_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:

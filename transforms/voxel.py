@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite
@@ -75,6 +76,9 @@ def voxel_downsample(
     valid = mask.reshape(b, n)
     all_valid = bool(valid.all())
     if not all_valid and not bool(valid.any()):
+        return _shaped()
+    if b == 1 and subsample == "random" and dev.type == "cpu" and not points.requires_grad:
+        _one_cloud_numpy(pts[0], valid[0], all_valid, voxel_size, m, origin, seed, out[0], out_mask[0])
         return _shaped()
     if b == 1 and not all_valid:  # one cloud (an env step): keep its valid points, then no masking below
         pts = pts[valid].unsqueeze(0)
@@ -196,6 +200,42 @@ def voxel_downsample(
     out[big] = padded.gather(1, idx.unsqueeze(-1).expand(-1, -1, 3))
     out_mask[big] = True
     return _shaped()
+
+
+def _one_cloud_numpy(pts, valid, all_valid, voxel_size, m, origin, seed, out, out_mask) -> None:
+    """The ``subsample="random"`` result for ONE cloud (N, 3) on the CPU, written into ``out`` (M, 3) and
+    ``out_mask`` (M,): the batched path's arithmetic step for step (the same float ops in the same
+    order, so the same bits), in numpy, whose per-op cost is a fraction of torch's on small arrays.
+    Valid points are finite (checked by the caller); the cloud has at least one."""
+    p = pts.numpy() if all_valid else pts.numpy()[valid.numpy()]
+    dt = p.dtype.type
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    anchor = lo - voxel_size * 0.5 if origin is None else np.asarray(origin, dtype=dt)
+    fcoords = np.floor((p - anchor) / voxel_size)
+    fmin, fmax = np.floor((lo - anchor) / voxel_size), np.floor((hi - anchor) / voxel_size)
+    span = max(-float(fmin.min()), float(fmax.max()))
+    if span >= 2.0**31:
+        raise ValueError(
+            f"voxel_size={voxel_size} is too small for clouds spanning {span * voxel_size:.3g} units from "
+            f"the grid origin (over 2**31 voxels per axis); use a larger voxel_size"
+        )
+    cmin = fmin.astype(np.int64)
+    dims = (fmax.astype(np.int64) - cmin + 1).tolist()
+    if 2 * dims[0] * dims[1] * dims[2] >= 2**62:
+        raise ValueError(f"voxel_size={voxel_size} gives 1 x {dims[0] * dims[1] * dims[2]} voxel keys, more than "
+                         f"int64 holds; use a larger voxel_size or smaller batches")
+    ijk = fcoords.astype(np.int64) - cmin
+    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    ukey, first, inv, counts = np.unique(key, return_index=True, return_inverse=True, return_counts=True)
+    sums = np.zeros((3, ukey.size), dtype=p.dtype)
+    np.add.at(sums, (slice(None), inv), p.T)  # sequential, like scatter_add_: the same float32 sums
+    cent = (sums / counts.astype(p.dtype)).T
+    if ukey.size > m:  # the M lowest seeded hashes (the voxels' grid coords), in voxel-key order
+        score = voxel_hash(torch.from_numpy(ijk[first] + cmin), seed).numpy()
+        cent = cent[np.sort(np.argsort(score, kind="stable")[:m])]
+    v = cent.shape[0]
+    out[:v] = torch.from_numpy(np.ascontiguousarray(cent))
+    out_mask[:v] = True
 
 
 def _voxel_scores(keys: torch.Tensor, dims: list[int], cmin: torch.Tensor, seed: int) -> torch.Tensor:

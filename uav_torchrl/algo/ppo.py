@@ -21,7 +21,7 @@ from tqdm import tqdm
 from ..envs.torchrl_env import EnvFactory
 from ..logging.files import atomic_write_json
 from ..logging.metrics import MetricsLogger, plot_curves
-from ..models.encoder import policy_pipeline, weights_read
+from ..models.encoder import policy_pipeline, trains_encoder, weights_read
 from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict
 from .checkpoint import load_checkpoint, save_checkpoint, shipped_weights_digests
@@ -101,7 +101,8 @@ def train(cfg, out_dir: Path) -> dict:
         normalize_advantage=cfg.algo.normalize_advantage,
         loss_critic_type=cfg.algo.critic_loss,
     )
-    advantage = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=critic, average_gae=False)
+    advantage = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=critic, average_gae=False,
+                    deactivate_vmap=trains_encoder(cfg.model))
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.algo.lr)
     frames, batches, best = 0, 0, -math.inf
     if cfg.resume:

@@ -11,7 +11,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ..envs.torchrl_env import EnvFactory
-from ..models.encoder import EncoderParams, policy_pipeline
+from ..models.encoder import EncoderParams, policy_pipeline, trains_encoder
 from ..models.policy import ModelParams, make_actor_critic
 from .env_speed import median_time
 
@@ -69,7 +69,7 @@ def _ppo_update_rows(make_env, models: dict[str, ModelParams], frames: int, repe
         loss_module = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=0.2, entropy_coeff=0.0,
                                   critic_coeff=0.5, normalize_advantage=True)
         with torch.no_grad():
-            GAE(gamma=0.99, lmbda=0.95, value_network=critic)(data)
+            GAE(gamma=0.99, lmbda=0.95, value_network=critic, deactivate_vmap=trains_encoder(params))(data)
         opt = torch.optim.Adam(loss_module.parameters(), lr=3e-4)
 
         def epoch() -> None:
@@ -83,7 +83,7 @@ def _ppo_update_rows(make_env, models: dict[str, ModelParams], frames: int, repe
         seconds = median_time(epoch, repeats)
         start = time.perf_counter()
         with torch.no_grad():
-            GAE(gamma=0.99, lmbda=0.95, value_network=critic)(data)
+            GAE(gamma=0.99, lmbda=0.95, value_network=critic, deactivate_vmap=trains_encoder(params))(data)
         gae_s = time.perf_counter() - start
         rows += [
             {"name": f"PPO update, {name}", "median": frames / seconds, "unit": "samples/s",

@@ -19,7 +19,7 @@ from torch import nn
 
 from transforms.pointnet import ENCODER_FILE, PointNetEncoder, load_pointnet_encoder, masked_max_pool
 
-__all__ = ["EncoderParams", "FEATURES_KEY", "build_encoder", "policy_pipeline", "encoder_modules"]
+__all__ = ["EncoderParams", "FEATURES_KEY", "build_encoder", "policy_pipeline", "encoder_modules", "trains_encoder"]
 
 FEATURES_KEY = ("lidar", "features")
 SHIPPED = "shipped"
@@ -108,12 +108,22 @@ class _Encode(nn.Module):
         self.encoder = encoder
 
     def forward(self, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        # the unchecked path: no data-dependent checks, so GAE/PPO may vmap over it (the env's
-        # transforms already checked these clouds)
+        # unchecked (the env's transforms already checked these clouds). Only the masked points run the
+        # encoder: a segmentation keep-mask holds ~5% of a scan, so PPO's passes cost ~1/20 of the padded
+        # cloud's. The point count is data-dependent, so GAE must not vmap over it (ppo.py sets
+        # deactivate_vmap); a T-Net mixes the points, so it takes the padded pass.
         batch, n = points.shape[:-2], points.shape[-2]
         pts, msk = points.reshape(-1, n, points.shape[-1]), mask.reshape(-1, n).bool()
+        if self.encoder.tnet is None:
+            return self.encoder.compact_global(pts, msk).reshape(*batch, -1)
         _, last = self.encoder.point_features(pts, msk)
         return masked_max_pool(last, msk).reshape(*batch, -1)
+
+
+def trains_encoder(model) -> bool:
+    """Whether the policy of ``model`` (``ModelParams``) holds an encoder that PPO trains: its
+    GAE must then run the critic without vmap (``GAE(..., deactivate_vmap=True)``, see ``_Encode``)."""
+    return bool(model.use_features and not model.encoder.freeze)
 
 
 def encoder_modules(params: EncoderParams) -> tuple[TensorDictModule, TensorDictModule]:
