@@ -92,6 +92,18 @@ def test_knn_never_picks_invalid_points():
     assert torch.equal(exact.sort(-1).values, d.sort(-1).values)
 
 
+@pytest.mark.parametrize("valid_fraction", [0.1, 0.7, 1.0])
+def test_numpy_window_search_finds_the_torch_searchs_neighbours(valid_fraction):
+    """On the CPU the azimuth-window k-NN runs in numpy; the torch search (taken for inputs that need
+    gradients) finds the same neighbour sets."""
+    pts = torch.cat([_scan_grid(valid_fraction, seed=s)[0] for s in (1, 2)])
+    mask = torch.cat([_scan_grid(valid_fraction, seed=s)[1] for s in (1, 2)])
+    fast = knn_graph(pts, mask, 8, 64)
+    slow = knn_graph(pts.clone().requires_grad_(True), mask, 8, 64)
+    # the valid points' neighbours (an invalid point's row is never read: its output is its input)
+    assert torch.equal(fast.sort(-1).values[mask], slow.sort(-1).values[mask])
+
+
 def test_k_smallest_selects_what_topk_selects_ties_and_infinities_included():
     from transforms.denoise import _k_smallest
 

@@ -53,6 +53,8 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
         dist, idx = d.topk(k, dim=-1, largest=False, sorted=False)
         return torch.where(torch.isinf(dist), ar, idx)
     w, h = int(window), int(window) // 2
+    if points.device.type == "cpu" and not points.requires_grad:
+        return torch.from_numpy(_window_knn_numpy(points.detach().numpy(), mask.numpy(), min(k, w + 1), w))
     az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
     # stable: rays of one LiDAR column share an azimuth, and a stable order makes the window the same
     # whether or not the invalid points are in the array (see valid_subset)
@@ -67,6 +69,45 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
     nbr = torch.where(torch.isinf(dist), ar, (j + ar - h).clamp_(0, m - 1))
     orig = order.gather(1, nbr.reshape(b, -1)).view(b, m, -1)
     return torch.empty_like(orig).scatter_(1, order.unsqueeze(-1).expand_as(orig), orig)
+
+
+_FAR = 1e15  # where the numpy search parks invalid points: squared distances ~1e30, finite in float32
+
+
+def _window_knn_numpy(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.ndarray:
+    """:func:`knn_graph`'s azimuth-window search in numpy (its per-op cost is a fraction of torch's on
+    these small arrays): (B, M, D) points, (B, M) bool -> (B, M, k) int64 indices. The same search;
+    invalid points and the window's padding sit at ``_FAR``, so they lose every comparison with a valid
+    candidate, and where picked for want of one, become the point itself, as in the torch search."""
+    b, m, dim = p.shape
+    h = w // 2
+    az = np.where(valid, np.arctan2(p[..., 1], p[..., 0]), np.float32(10.0))  # invalid ones sort last
+    order = np.argsort(az, axis=1, kind="stable")  # stable: see knn_graph
+    pad = np.full((b, dim, m + w), _FAR, dtype=p.dtype)  # coordinate-major: ~5x faster arithmetic below
+    ps = pad[:, :, h : h + m]
+    ps[...] = np.take_along_axis(p, order[..., None], axis=1).transpose(0, 2, 1)
+    all_valid = bool(valid.all())
+    if not all_valid:
+        vs = np.zeros((b, m + w), dtype=bool)  # validity in the padded sorted order
+        vs[:, h : h + m] = np.take_along_axis(valid, order, axis=1)
+        ps[np.broadcast_to(~vs[:, None, h : h + m], ps.shape)] = _FAR
+    st = pad.strides
+    win = np.lib.stride_tricks.as_strided(pad, (b, dim, m, w + 1), (st[0], st[1], st[2], st[2]), writeable=False)
+    d = np.square(win - ps[..., None]).sum(axis=1)  # (b, m, w + 1)
+    j = _k_smallest(torch.from_numpy(d), k)[1]  # (all valid: the cloud exceeds the window, so >= k real candidates)
+    pos = np.arange(m).reshape(1, m, 1)
+    j = j.numpy()
+    nbr = np.clip(j + pos - h, 0, m - 1)
+    if not all_valid:  # an invalid pick (a padding or invalid point) means too few valid candidates: itself
+        missing = ~np.take_along_axis(vs, (j + pos).reshape(b, -1), axis=1).reshape(j.shape)
+        nbr = np.where(missing, pos, nbr)
+    orig = np.take_along_axis(order, nbr.reshape(b, -1), axis=1).reshape(b, m, -1)
+    out = np.empty_like(orig)
+    if b == 1:
+        out[0, order[0]] = orig[0]
+    else:
+        np.put_along_axis(out, np.broadcast_to(order[..., None], orig.shape), orig, axis=1)
+    return out
 
 
 def _k_smallest(d: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:

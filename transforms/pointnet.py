@@ -200,7 +200,7 @@ def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float 
     only valid neighbours count. Features: log of the weight sum, the weighted mean offset / sigma_i (3)
     and the weighted covariance / sigma_i^2 (6: xx yy zz xy xz yz). All with matmuls (no kNN sort; a compact kernel, not exp,
     whose underflow is slow on CPU).
-    ``points`` must be zero at invalid entries.
+    ``points`` must be zero at invalid entries; ``mask`` may be ``None`` when all are valid.
     """
     qp = points if queries is None else queries
     sc = torch.tensor([float(v) for v in scales], dtype=points.dtype, device=points.device).view(-1, 1, 1, 1)
@@ -211,7 +211,9 @@ def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float 
     d2 = torch.baddbmm(sq.unsqueeze(-1) + sq_q.unsqueeze(-2), points, qp.transpose(1, 2), alpha=-2.0).clamp_min_(0)
     lift = torch.cat([torch.ones_like(points[..., :1]), points, points * points,
                       points[..., _PAIR_A] * points[..., _PAIR_B]], dim=-1)  # 1 x y z xx yy zz xy xz yz
-    lift = (lift * mask.unsqueeze(-1).to(points.dtype)).transpose(1, 2)  # (B, 10, N), invalid rows 0
+    if mask is not None:  # None: every point valid
+        lift = lift * mask.unsqueeze(-1).to(points.dtype)  # invalid rows 0
+    lift = lift.transpose(1, 2)  # (B, 10, N)
     ss = sc * (qp.norm(dim=-1) * per_m).clamp_min(base).unsqueeze(-2)  # sigma (S, B, 1, K)
     w = (d2 * (-1.0 / (ss * ss))).add_(1.0).clamp_min_(0.0)  # (S, B, N, K)
     mom = torch.matmul(lift, w).transpose(-1, -2)  # (S, B, K, 10)
@@ -296,7 +298,7 @@ class PointSegNet(nn.Module):
         """Logits at the rows of ``local`` (B, K, .); ``queries`` (B, K, 3) their points (default all)."""
         h = self.local_proj(local) + self.global_proj(glob).unsqueeze(-2)
         if self.moments:
-            x = torch.where(mask.unsqueeze(-1), points, 0.0)
+            x = points if mask is None else torch.where(mask.unsqueeze(-1), points, 0.0)
             h = h + self.moment_proj(self.moment_mlp(local_moments(x, mask, self.moments, queries=queries))[-1])
         h = F.relu(self.norm0(h))
         if self.rest is not None:
@@ -335,12 +337,37 @@ class PointSegNet(nn.Module):
             labels[:, idx] = logits.argmax(-1)
         return labels, deep
 
+    def predict_cloud(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`predict` of ONE cloud of valid points only, (1, N, 3): ``(labels (1, N), deep (1, N, F))``.
+
+        The per-step path: no masking work, and with a screen the full head runs on the passed points only.
+        """
+        enc = self.encoder
+        if enc.tnet is not None:
+            return self.predict(points, torch.ones(points.shape[:2], dtype=torch.bool, device=points.device))
+        outs = enc.mlp(points, 0, self.global_layer + 1)
+        local, deep = outs[enc.local_layer], outs[-1]
+        glob = deep.amax(dim=1)
+        if not self.screen_width:
+            return self._head(local, glob, points, None).argmax(-1), deep
+        labels = torch.zeros(points.shape[:2], dtype=torch.long, device=points.device)
+        idx = (self._screen(local, glob)[0] > self.screen_threshold).nonzero().squeeze(1)
+        if idx.numel():
+            labels[:, idx] = self._head(local[:, idx], glob, points, None, queries=points[:, idx]).argmax(-1)
+        return labels, deep
+
     def kept_features(self, deep: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
         """(B, F) max pool of the encoder's LAST layer over the kept points (zeros where none), from the
         ``deep`` features :meth:`predict` returns; only the kept points run the remaining layers."""
+        b = keep.shape[0]
+        if keep.shape[1] == 0:  # a cloud without points
+            return deep.new_zeros(b, self.encoder.out_dim)
         if self.global_layer == len(self.encoder.widths) - 1:
             return masked_max_pool(deep, keep)
-        b = keep.shape[0]
+        if b == 1:
+            if not bool(keep.any()):
+                return deep.new_zeros(1, self.encoder.out_dim)
+            return self.encoder.finish(deep[keep], self.global_layer).amax(dim=0, keepdim=True)
         last = self.encoder.finish(deep[keep], self.global_layer)  # (K, F), >= 0 (ReLU)
         cloud = torch.arange(b, device=keep.device).unsqueeze(1).expand_as(keep)[keep]
         index = cloud.unsqueeze(1).expand(-1, last.shape[1])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Sequence
@@ -12,7 +13,6 @@ from torchrl.data import Categorical, Composite, Unbounded
 
 from ._base import CloudTransform, cloud_batch_shape, mask_spec
 from ._checks import check_cloud, check_keys
-from ._compact import valid_subset
 from .pointnet import WEIGHTS_DIR, PointSegNet, load_weights
 
 __all__ = ["PointSegmentation", "segment_points", "load_segmentation_model", "CLASSES"]
@@ -34,7 +34,21 @@ def load_segmentation_model(path: str | os.PathLike | None = None) -> PointSegNe
     return model.eval()
 
 
-def _keep_lookup(keep_classes: Sequence[int], num_classes: int) -> torch.Tensor:
+def _keep_lookup(keep_classes: Sequence[int], num_classes: int, device=None) -> torch.Tensor:
+    """The (num_classes,) bool table "is this class kept", built once per setting (do not modify it)."""
+    try:
+        key = tuple(int(c) for c in keep_classes)
+    except (TypeError, ValueError):
+        raise ValueError(f"keep_classes must be a sequence of class ids, got {keep_classes!r}") from None
+    return _cached_lookup(key, num_classes, device)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_lookup(keep_classes: tuple, num_classes: int, device) -> torch.Tensor:
+    return _build_keep_lookup(keep_classes, num_classes).to(device)
+
+
+def _build_keep_lookup(keep_classes: Sequence[int], num_classes: int) -> torch.Tensor:
     try:
         classes = sorted({int(c) for c in keep_classes})
     except (TypeError, ValueError):
@@ -61,7 +75,8 @@ def segment_points(
         model: a ``PointSegNet`` (see :func:`load_segmentation_model`).
         keep_classes: classes whose points the keep-mask keeps (default gate and drone).
         return_features: also return the (..., F) max pool of the encoder's last layer over the
-            KEPT points (zeros when none is kept): the per-frame PointNet feature for a policy.
+            KEPT points (zeros when none is kept): the per-frame PointNet feature for a policy (with a
+            ``global_layer`` before the last, only the kept points run the encoder's last layers).
 
     Returns:
         ``(labels, keep)`` or ``(labels, keep, features)``: ``labels`` (..., M) int64, the argmax class
@@ -76,19 +91,25 @@ def segment_points(
     param = next(model.parameters())
     pts = points.reshape(b, m, 3).to(param.dtype)
     msk = mask.reshape(b, m)
-    lut = _keep_lookup(keep_classes, model.num_classes).to(points.device)
-    subset = valid_subset(msk) if b == 1 else None  # one cloud (an env step): its valid points only
+    lut = _keep_lookup(keep_classes, model.num_classes, points.device)
     with torch.no_grad():
-        if subset is None:
+        if b != 1:
             labels, deep = model.predict(pts, msk)
-        else:
-            sub_labels, deep = model.predict(pts[:, subset], msk[:, subset])
+            keep = lut[labels] & msk
+            kept = keep
+        else:  # one cloud (an env step): its valid points only
+            valid = msk[0].nonzero().squeeze(1)
             labels = torch.zeros(1, m, dtype=torch.long, device=points.device)
-            labels[:, subset] = sub_labels
-        keep = lut[labels] & msk
+            keep = torch.zeros(1, m, dtype=torch.bool, device=points.device)
+            if valid.numel() == 0:  # a scan that saw nothing
+                deep, kept = pts.new_zeros(1, 0, model.encoder.widths[model.global_layer]), keep[:, :0]
+            else:
+                sub_labels, deep = model.predict_cloud(pts[:, valid])
+                kept = lut[sub_labels]
+                labels[:, valid], keep[:, valid] = sub_labels, kept
         out = (labels.reshape(*batch, m), keep.reshape(*batch, m))
         if return_features:
-            feats = model.kept_features(deep, keep if subset is None else keep[:, subset])
+            feats = model.kept_features(deep, kept)
             out = (*out, feats.reshape(*batch, -1).to(points.dtype))
     return out
 
@@ -107,7 +128,9 @@ class PointSegmentation(CloudTransform):
     ``Unbounded`` with the parent's batch dims. Runs on step, reset and ``forward``, under no_grad.
 
     The shipped net is a PointNet (per-point features ++ global max-pooled feature -> per-point MLP)
-    with local-shape features (see ``PointSegNet``); about 6 ms per 512-point scan on one CPU thread.
+    with local-shape features and a cheap screen head that sends only the likely gate/drone points
+    (~40 of ~470 a scan) through the full head (see ``PointSegNet``); about 2 ms per scan on one CPU
+    thread, features included.
     Build it from a ``model`` (``PointSegNet``), a ``weights`` file, or ``PointSegmentation.pretrained()``
     (``transforms/weights/segment.pt``). Missing weights, bad shapes and non-finite valid points raise
     ``ValueError``.
@@ -121,7 +144,7 @@ class PointSegmentation(CloudTransform):
             model = load_segmentation_model(weights)
         if not isinstance(model, PointSegNet):
             raise ValueError(f"model must be a transforms.pointnet.PointSegNet, got {type(model).__name__}")
-        _keep_lookup(keep_classes, model.num_classes)
+        _build_keep_lookup(keep_classes, model.num_classes)
         self.keep_classes = tuple(sorted({int(c) for c in keep_classes}))
         if in_keys is None:
             in_keys = [("lidar", "points_ds"), ("lidar", "mask_ds")]

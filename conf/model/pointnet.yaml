@@ -2,7 +2,8 @@
 # Heads over the state and the PointNet features ("lidar", "features"). With encoder.freeze=true the
 # pretrained encoder runs once per frame in the env (the features of the full chain's segmentation
 # pass, or a PointNetFeatures stage); freeze=false puts it inside the actor and critic and PPO trains it
-# end to end (222x slower PPO updates on this CPU: BENCHMARKS.md). See uav_torchrl/models/encoder.py.
+# end to end on each frame's kept points (3x slower PPO updates than frozen on this CPU: BENCHMARKS.md).
+# See uav_torchrl/models/encoder.py.
 defaults:
   - mlp
   - _self_
