@@ -16,7 +16,8 @@ from torchrl.envs.utils import check_env_specs
 
 import transforms
 from transforms import PointNetEncoder, PointSegmentation, VoxelDownsample, load_pointnet_encoder, segment_points
-from transforms.pointnet import PointSegNet, WEIGHTS_DIR
+from transforms.pointnet import WEIGHTS_DIR
+from transforms.segnet import PointSegNet
 from transforms.testing import RandomCloudEnv
 
 
@@ -325,7 +326,7 @@ def screened_net(seed=0) -> PointSegNet:
 
 
 def test_local_moments_of_a_few_queries_equal_the_full_pass():
-    from transforms.pointnet import local_moments
+    from transforms.segnet import local_moments
 
     g = torch.Generator().manual_seed(1)
     pts, mask = torch.randn(2, 80, 3, generator=g) * 3, torch.rand(2, 80, generator=g) < 0.8

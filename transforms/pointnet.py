@@ -1,7 +1,7 @@
-"""PointNet for masked, fixed-size clouds: the encoder (shared MLP + masked max pool) and a segmentation net.
+"""PointNet for masked, fixed-size clouds: the encoder (shared MLP + masked max pool) and its weight files.
 
 ``PointNetEncoder`` is "the pre-trained PointNet" of the project: it is trained inside
-``PointSegNet`` (see ``uav_torchrl.models.segmentation_training``) and saved on its own, so that a
+``transforms.segnet.PointSegNet`` (see ``uav_torchrl.models.segmentation_training``) and saved on its own, so that a
 policy can load it with :func:`load_pointnet_encoder`. Weight files are ``torch.save``'d dicts
 ``{"kind", "config", "state_dict", "meta"}`` that load with ``weights_only=True``.
 """
@@ -18,7 +18,7 @@ from torch.nn import functional as F
 
 from ._checks import check_cloud, check_int_at_least
 
-__all__ = ["PointNetEncoder", "PointSegNet", "load_pointnet_encoder", "masked_max_pool", "WEIGHTS_DIR"]
+__all__ = ["PointNetEncoder", "load_pointnet_encoder", "masked_max_pool", "WEIGHTS_DIR"]
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 ENCODER_FILE = "pointnet_encoder.pt"
@@ -185,200 +185,6 @@ def _check_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor
     if tuple(mask.shape) != tuple(points.shape[:-1]):
         raise ValueError(f"mask must have shape {tuple(points.shape[:-1])}, got {tuple(mask.shape)}")
     return mask if mask.dtype == torch.bool else mask != 0
-
-
-def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float = 0.15, per_m: float = 0.04,
-                  queries: torch.Tensor | None = None) -> torch.Tensor:
-    """Local shape features (B, N, 10 * len(scales)) of each point from its weighted neighbourhood.
-
-    ``queries`` (B, K, 3), by default ``points``: the positions whose features are computed (B, K, ...),
-    each over the neighbourhood of all valid ``points``; features of a query do not depend on the
-    other queries, so a few queries cost K / N of the full pass.
-
-    For each scale s, neighbour j of point i weighs ``max(0, 1 - |p_j - p_i|^2 / sigma_i^2)`` with
-    ``sigma_i = s * max(base, per_m * |p_i|)`` (neighbourhoods grow with range like the ray spacing);
-    only valid neighbours count. Features: log of the weight sum, the weighted mean offset / sigma_i (3)
-    and the weighted covariance / sigma_i^2 (6: xx yy zz xy xz yz). All with matmuls (no kNN sort; a compact kernel, not exp,
-    whose underflow is slow on CPU).
-    ``points`` must be zero at invalid entries; ``mask`` may be ``None`` when all are valid.
-    """
-    qp = points if queries is None else queries
-    sc = torch.tensor([float(v) for v in scales], dtype=points.dtype, device=points.device).view(-1, 1, 1, 1)
-    sq = (points * points).sum(-1)
-    sq_q = sq if queries is None else (qp * qp).sum(-1)
-    # squared distances laid out (B, N neighbours, K queries), so that the moments are q^T @ w with both
-    # operands contiguous: ~2.5x faster on CPU than w @ q, whose 10-column output takes a slow GEMM path
-    d2 = torch.baddbmm(sq.unsqueeze(-1) + sq_q.unsqueeze(-2), points, qp.transpose(1, 2), alpha=-2.0).clamp_min_(0)
-    lift = torch.cat([torch.ones_like(points[..., :1]), points, points * points,
-                      points[..., _PAIR_A] * points[..., _PAIR_B]], dim=-1)  # 1 x y z xx yy zz xy xz yz
-    if mask is not None:  # None: every point valid
-        lift = lift * mask.unsqueeze(-1).to(points.dtype)  # invalid rows 0
-    lift = lift.transpose(1, 2)  # (B, 10, N)
-    ss = sc * (qp.norm(dim=-1) * per_m).clamp_min(base).unsqueeze(-2)  # sigma (S, B, 1, K)
-    w = (d2 * (-1.0 / (ss * ss))).add_(1.0).clamp_min_(0.0)  # (S, B, N, K)
-    mom = torch.matmul(lift, w).transpose(-1, -2)  # (S, B, K, 10)
-    c = mom[..., :1].clamp_min(1e-6)
-    mean, sec = mom[..., 1:4] / c, mom[..., 4:] / c
-    outer = torch.cat([mean * mean, mean[..., _PAIR_A] * mean[..., _PAIR_B]], dim=-1)
-    sig = ss.transpose(-1, -2)  # (S, B, K, 1)
-    feats = torch.cat([c.log(), (mean - qp) / sig, (sec - outer) / (sig * sig)], dim=-1)  # (S, B, K, 10)
-    return feats.permute(1, 2, 0, 3).reshape(qp.shape[0], qp.shape[1], 10 * sc.shape[0])
-
-
-_PAIR_A, _PAIR_B = [0, 0, 1], [1, 2, 2]  # the xy, xz, yz products
-
-
-class PointSegNet(nn.Module):
-    """PointNet segmentation net: per-point local features ++ global feature -> per-point MLP -> classes.
-
-    In: ``points`` (B, N, 3) float, ``mask`` (B, N) bool (flat batch; see ``segment_points`` for any
-    batch dims and checks). ``forward`` -> ``(logits, global, deep)``: ``logits`` (B, N, num_classes) of
-    the full head at every point, the global feature (B, F) (the max pool of encoder layer
-    ``global_layer``, by default the last) and that layer's per-point features (B, N, F). The first head
-    layer is split into a per-point part and a per-cloud part (``W [l; g] = W_l l + W_g g``), so the
-    global feature is projected once per cloud. ``moments`` (scales, e.g. ``(1.0, 3.0)``) adds local
-    shape features per point (:func:`local_moments` through a small MLP), which plain PointNet lacks;
-    the encoder itself stays a plain PointNet.
-
-    Speed options, for the per-step case (see :meth:`predict`): ``global_layer`` < the last runs the
-    encoder only up to that layer (the last layer is then run on the kept points alone, for the
-    policy's features: :meth:`kept_features`), and ``screen_width`` > 0 adds a cheap moment-free
-    "screen" head that calls a point background when its logit of "gate or drone" is at most
-    ``screen_threshold``; the full head (and its N x N local moments) then runs on the other points
-    only. ``predict`` gives the same labels whichever points the head runs on.
-    """
-
-    def __init__(self, encoder: PointNetEncoder | None = None, head_widths=(128, 64), num_classes: int = 3,
-                 moments=(), moment_width: int = 64, global_layer: int = -1, screen_width: int = 0,
-                 screen_threshold: float = 0.0):
-        super().__init__()
-        self.encoder = encoder if encoder is not None else PointNetEncoder()
-        self.head_widths = _widths(head_widths)
-        self.num_classes = check_int_at_least("num_classes", num_classes, 2)
-        self.moments = tuple(float(v) for v in moments)
-        if any(not v > 0 for v in self.moments):
-            raise ValueError(f"moments must be positive scales, got {moments!r}")
-        self.moment_width = check_int_at_least("moment_width", moment_width, 1)
-        layers = len(self.encoder.widths)
-        if not -layers <= int(global_layer) < layers or int(global_layer) % layers < self.encoder.local_layer:
-            raise ValueError(f"global_layer must index the encoder's widths {self.encoder.widths} at or after "
-                             f"its local_layer {self.encoder.local_layer}, got {global_layer}")
-        self.global_layer = int(global_layer) % layers
-        self.screen_width = check_int_at_least("screen_width", screen_width, 0)
-        self.screen_threshold = float(screen_threshold)
-        if not math.isfinite(self.screen_threshold):
-            raise ValueError(f"screen_threshold must be a finite logit, got {screen_threshold!r}")
-        ln = self.encoder.layernorm
-        h0, g = self.head_widths[0], self.encoder.widths[self.global_layer]
-        self.local_proj = nn.Linear(self.encoder.local_dim, h0)
-        self.global_proj = nn.Linear(g, h0, bias=False)
-        self.moment_mlp = _SharedMLP(10 * len(self.moments), (self.moment_width,), ln) if self.moments else None
-        self.moment_proj = nn.Linear(self.moment_width, h0, bias=False) if self.moments else None
-        self.norm0 = nn.LayerNorm(h0) if ln else nn.Identity()
-        self.rest = _SharedMLP(h0, self.head_widths[1:], ln) if len(self.head_widths) > 1 else None
-        self.out = nn.Linear(self.head_widths[-1], self.num_classes)
-        if self.screen_width:
-            w = self.screen_width
-            self.screen_local = nn.Linear(self.encoder.local_dim, w)
-            self.screen_global = nn.Linear(g, w, bias=False)
-            self.screen_norm = nn.LayerNorm(w) if ln else nn.Identity()
-            self.screen_out = nn.Linear(w, 1)
-
-    def config(self) -> dict:
-        return {"encoder": self.encoder.config(), "head_widths": list(self.head_widths),
-                "num_classes": self.num_classes, "moments": list(self.moments), "moment_width": self.moment_width,
-                "global_layer": self.global_layer, "screen_width": self.screen_width,
-                "screen_threshold": self.screen_threshold}
-
-    def _encode(self, points: torch.Tensor, mask: torch.Tensor):
-        local, deep = self.encoder.point_features(points, mask, self.global_layer)
-        return local, deep, masked_max_pool(deep, mask)
-
-    def _head(self, local, glob, points, mask, queries=None) -> torch.Tensor:
-        """Logits at the rows of ``local`` (B, K, .); ``queries`` (B, K, 3) their points (default all)."""
-        h = self.local_proj(local) + self.global_proj(glob).unsqueeze(-2)
-        if self.moments:
-            x = points if mask is None else torch.where(mask.unsqueeze(-1), points, 0.0)
-            h = h + self.moment_proj(self.moment_mlp(local_moments(x, mask, self.moments, queries=queries))[-1])
-        h = F.relu(self.norm0(h))
-        if self.rest is not None:
-            h = self.rest(h)[-1]
-        return self.out(h)
-
-    def _screen(self, local, glob) -> torch.Tensor:
-        h = self.screen_local(local) + self.screen_global(glob).unsqueeze(-2)
-        return self.screen_out(F.relu(self.screen_norm(h))).squeeze(-1)
-
-    def outputs(self, points: torch.Tensor, mask: torch.Tensor) -> dict:
-        """Every output at every point (for training): ``logits``, ``screen`` (B, N) or None, ``global``, ``deep``."""
-        local, deep, glob = self._encode(points, mask)
-        screen = self._screen(local, glob) if self.screen_width else None
-        return {"logits": self._head(local, glob, points, mask), "screen": screen, "global": glob, "deep": deep}
-
-    def forward(self, points: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Returns ``(logits (B,N,C), global (B,F), deep per-point features (B,N,F))``."""
-        local, deep, glob = self._encode(points, mask)
-        return self._head(local, glob, points, mask), glob, deep
-
-    def predict(self, points: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(labels (B, N) int64, deep (B, N, F))``: the argmax class, 0 (background) at invalid and
-        screened-out points. With a screen and one cloud (B = 1) the full head runs on the points
-        the screen passes only."""
-        local, deep, glob = self._encode(points, mask)
-        if not self.screen_width:
-            return torch.where(mask, self._head(local, glob, points, mask).argmax(-1), 0), deep
-        passed = (self._screen(local, glob) > self.screen_threshold) & mask
-        if points.shape[0] != 1:
-            return torch.where(passed, self._head(local, glob, points, mask).argmax(-1), 0), deep
-        labels = torch.zeros(passed.shape, dtype=torch.long, device=points.device)
-        idx = passed[0].nonzero().squeeze(1)
-        if idx.numel():
-            logits = self._head(local[:, idx], glob, points, mask, queries=points[:, idx])
-            labels[:, idx] = logits.argmax(-1)
-        return labels, deep
-
-    def predict_cloud(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`predict` of ONE cloud of valid points only, (1, N, 3): ``(labels (1, N), deep (1, N, F))``.
-
-        The per-step path: no masking work, and with a screen the full head runs on the passed points only.
-        """
-        enc = self.encoder
-        if enc.tnet is not None:
-            return self.predict(points, torch.ones(points.shape[:2], dtype=torch.bool, device=points.device))
-        outs = enc.mlp(points, 0, self.global_layer + 1)
-        local, deep = outs[enc.local_layer], outs[-1]
-        glob = deep.amax(dim=1)
-        if not self.screen_width:
-            return self._head(local, glob, points, None).argmax(-1), deep
-        labels = torch.zeros(points.shape[:2], dtype=torch.long, device=points.device)
-        idx = (self._screen(local, glob)[0] > self.screen_threshold).nonzero().squeeze(1)
-        if idx.numel():
-            labels[:, idx] = self._head(local[:, idx], glob, points, None, queries=points[:, idx]).argmax(-1)
-        return labels, deep
-
-    def kept_features(self, deep: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
-        """(B, F) max pool of the encoder's LAST layer over the kept points (zeros where none), from the
-        ``deep`` features :meth:`predict` returns; only the kept points run the remaining layers."""
-        b = keep.shape[0]
-        if keep.shape[1] == 0:  # a cloud without points
-            return deep.new_zeros(b, self.encoder.out_dim)
-        if self.global_layer == len(self.encoder.widths) - 1:
-            return masked_max_pool(deep, keep)
-        if b == 1:
-            if not bool(keep.any()):
-                return deep.new_zeros(1, self.encoder.out_dim)
-            return self.encoder.finish(deep[keep], self.global_layer).amax(dim=0, keepdim=True)
-        last = self.encoder.finish(deep[keep], self.global_layer)  # (K, F), >= 0 (ReLU)
-        cloud = torch.arange(b, device=keep.device).unsqueeze(1).expand_as(keep)[keep]
-        index = cloud.unsqueeze(1).expand(-1, last.shape[1])
-        return last.new_zeros(b, last.shape[1]).scatter_reduce_(0, index, last, "amax")
-
-    @classmethod
-    def from_config(cls, config: dict) -> "PointSegNet":
-        enc = PointNetEncoder(**config["encoder"])
-        return cls(enc, config["head_widths"], config["num_classes"], config.get("moments", ()),
-                   config.get("moment_width", 64), config.get("global_layer", -1), config.get("screen_width", 0),
-                   config.get("screen_threshold", 0.0))
 
 
 def save_weights(module: nn.Module, kind: str, path: str | os.PathLike, meta: dict | None = None) -> Path:

@@ -13,7 +13,8 @@ from torchrl.data import Categorical, Composite, Unbounded
 
 from ._base import CloudTransform, cloud_batch_shape, mask_spec
 from ._checks import check_cloud, check_keys
-from .pointnet import WEIGHTS_DIR, PointSegNet, load_weights
+from .pointnet import WEIGHTS_DIR, load_weights
+from .segnet import PointSegNet
 
 __all__ = ["PointSegmentation", "segment_points", "load_segmentation_model", "CLASSES"]
 
@@ -84,7 +85,7 @@ def segment_points(
         whose label is in ``keep_classes``.
     """
     if not isinstance(model, PointSegNet):
-        raise ValueError(f"model must be a transforms.pointnet.PointSegNet, got {type(model).__name__}")
+        raise ValueError(f"model must be a transforms.segnet.PointSegNet, got {type(model).__name__}")
     mask = check_cloud(points, mask)
     batch, m = points.shape[:-2], points.shape[-2]
     b = math.prod(batch)
@@ -143,7 +144,7 @@ class PointSegmentation(CloudTransform):
         if model is None:
             model = load_segmentation_model(weights)
         if not isinstance(model, PointSegNet):
-            raise ValueError(f"model must be a transforms.pointnet.PointSegNet, got {type(model).__name__}")
+            raise ValueError(f"model must be a transforms.segnet.PointSegNet, got {type(model).__name__}")
         _build_keep_lookup(keep_classes, model.num_classes)
         self.keep_classes = tuple(sorted({int(c) for c in keep_classes}))
         if in_keys is None:

@@ -10,7 +10,7 @@ should drop. Label of a voxel centroid: the MAJORITY label of the noisy points i
 the rarer class (drone > gate > background). A centroid whose voxel cannot be matched (float rounding
 at a cell boundary; none seen in practice) is ignored (-1) in loss and metrics.
 
-The net is ``transforms.pointnet.PointSegNet``: a plain PointNet encoder plus, by default, local-shape
+The net is ``transforms.segnet.PointSegNet``: a plain PointNet encoder plus, by default, local-shape
 features (``moments``; without them far gates and drones were much worse, at half the CPU cost).
 Loss: cross-entropy weighted by ``freq ** -class_weight_power``; Adam with a one-cycle schedule; yaw
 and roll/pitch augmentation. Metrics are IoUs over the valid downsampled points of ALL held-out scans
@@ -34,7 +34,8 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from transforms import ransac_ground_mask, voxel_downsample
-from transforms.pointnet import ENCODER_FILE, PointNetEncoder, PointSegNet, save_weights
+from transforms.pointnet import ENCODER_FILE, PointNetEncoder, save_weights
+from transforms.segnet import PointSegNet
 from transforms._checks import check_int_at_least
 from transforms.segmentation import CLASSES, SEGMENT_FILE, load_segmentation_model
 
