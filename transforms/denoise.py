@@ -94,11 +94,12 @@ def _window_knn_numpy(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.nd
     st = pad.strides
     win = np.lib.stride_tricks.as_strided(pad, (b, dim, m, w + 1), (st[0], st[1], st[2], st[2]), writeable=False)
     d = np.square(win - ps[..., None]).sum(axis=1)  # (b, m, w + 1)
-    j = _k_smallest(torch.from_numpy(d), k)[1]  # (all valid: the cloud exceeds the window, so >= k real candidates)
+    j = _k_smallest(torch.from_numpy(d), k)[1].numpy()  # window positions 0..w
     pos = np.arange(m).reshape(1, m, 1)
-    j = j.numpy()
     nbr = np.clip(j + pos - h, 0, m - 1)
-    if not all_valid:  # an invalid pick (a padding or invalid point) means too few valid candidates: itself
+    # all valid: the cloud is larger than the window, so every row has > k real candidates; otherwise an
+    # invalid pick (padding or an invalid point) means too few valid candidates: the point itself
+    if not all_valid:
         missing = ~np.take_along_axis(vs, (j + pos).reshape(b, -1), axis=1).reshape(j.shape)
         nbr = np.where(missing, pos, nbr)
     orig = np.take_along_axis(order, nbr.reshape(b, -1), axis=1).reshape(b, m, -1)

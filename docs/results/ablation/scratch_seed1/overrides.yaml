@@ -1,0 +1,5 @@
+- seed=1
+- model.encoder.pretrained=null
+- model.encoder.freeze=false
+- model.feature_scale=0.6
+- collector.total_frames=65536
