@@ -131,14 +131,11 @@ def _k_smallest(d: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
         rows = flat.size // k
         j = (flat.reshape(rows, k) - (np.arange(rows) * w)[:, None]).reshape(*dn.shape[:-1], k)
         return torch.from_numpy(dn.reshape(-1)[flat].reshape(j.shape)), torch.from_numpy(j)
-    ok = (np.count_nonzero(sel, axis=-1) == k) & np.isfinite(kth[..., 0])
-    if ok.all():
-        j = np.nonzero(sel)[-1].reshape(*dn.shape[:-1], k)
-    else:
-        j = np.empty((*dn.shape[:-1], k), dtype=np.int64)
-        j[ok] = np.nonzero(sel[ok])[-1].reshape(-1, k)
-        rest = torch.from_numpy(np.ascontiguousarray(dn[~ok])).topk(k, dim=-1, largest=False, sorted=False).indices
-        j[~ok] = rest.sort(dim=-1).values.numpy()
+    ok = (np.count_nonzero(sel, axis=-1) == k) & np.isfinite(kth[..., 0])  # some row is not: mixed routes
+    j = np.empty((*dn.shape[:-1], k), dtype=np.int64)
+    j[ok] = np.nonzero(sel[ok])[-1].reshape(-1, k)
+    rest = torch.from_numpy(np.ascontiguousarray(dn[~ok])).topk(k, dim=-1, largest=False, sorted=False).indices
+    j[~ok] = rest.sort(dim=-1).values.numpy()
     return torch.from_numpy(np.take_along_axis(dn, j, -1)), torch.from_numpy(j)
 
 

@@ -119,18 +119,13 @@ class PointNetEncoder(nn.Module):
         """(local, deep) per-point features of flat (B, N, in_dim) points, bool mask (B, N); unchecked.
 
         ``deep`` is layer ``upto``'s output (default the last); the layers after it are not run
-        (:meth:`finish` runs them, e.g. on a few points only). ``upto`` must be >= ``local_layer``.
+        (:meth:`compact_global` with ``start`` runs them, e.g. on a few points only). ``upto`` must be >= ``local_layer``.
         """
         x = torch.where(mask.unsqueeze(-1), points, 0.0)  # invalid points may hold NaN/inf
         if self.tnet is not None:
             x = self.tnet(x, mask)
         outs = self.mlp(x, 0, upto % len(self.widths) + 1)
         return outs[self.local_layer], outs[-1]
-
-    def finish(self, deep: torch.Tensor, layer: int) -> torch.Tensor:
-        """The last layer's per-point features from layer ``layer``'s output ``deep`` (..., widths[layer])."""
-        layer = layer % len(self.widths)
-        return deep if layer == len(self.widths) - 1 else self.mlp(deep, layer + 1)[-1]
 
     def _flat(self, points: torch.Tensor, mask: torch.Tensor | None):
         """Checked ``(points (B, N, in_dim), mask (B, N), batch dims)`` of any-batch inputs."""
@@ -161,13 +156,16 @@ class PointNetEncoder(nn.Module):
         pts, msk, batch = self._flat(points, mask)
         return self.compact_global(pts, msk).reshape(*batch, self.out_dim)
 
-    def compact_global(self, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        """:meth:`global_features` of flat (B, N, in_dim) points and a bool (B, N) mask, unchecked and
-        differentiable (a policy trains the encoder through it); no T-Net. Not vmappable (the number of
-        valid points is data-dependent)."""
+    def compact_global(self, points: torch.Tensor, mask: torch.Tensor, start: int = 0) -> torch.Tensor:
+        """:meth:`global_features` of flat (B, N, C) inputs and a bool (B, N) mask, unchecked and
+        differentiable (a policy trains the encoder through it); no T-Net. ``start`` > 0: the inputs are
+        layer ``start - 1``'s per-point outputs, and only the layers from ``start`` on run (on the masked
+        points alone). Not vmappable (the number of valid points is data-dependent)."""
         b, n = mask.shape
         flat_mask = mask.reshape(b * n)
-        last = self.mlp(points.reshape(b * n, self.in_dim)[flat_mask])[-1]  # (K, F), >= 0 (ReLU)
+        x = points.reshape(b * n, points.shape[-1])[flat_mask]
+        outs = self.mlp(x, start)
+        last = outs[-1] if outs else x  # (K, F), >= 0 (ReLU)
         if b == 1:
             return last.amax(dim=0, keepdim=True) if last.shape[0] else last.new_zeros(1, self.out_dim)
         cloud = torch.arange(b, device=points.device).repeat_interleave(n)[flat_mask]

@@ -154,20 +154,10 @@ class PointSegNet(nn.Module):
 
     def predict(self, points: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(labels (B, N) int64, deep (B, N, F))``: the argmax class, 0 (background) at invalid and
-        screened-out points. With a screen and one cloud (B = 1) the full head runs on the points
-        the screen passes only."""
+        screened-out points; the full head runs densely (one cloud of valid points: :meth:`predict_cloud`)."""
         local, deep, glob = self._encode(points, mask)
-        if not self.screen_width:
-            return torch.where(mask, self._head(local, glob, points, mask).argmax(-1), 0), deep
-        passed = (self._screen(local, glob) > self.screen_threshold) & mask
-        if points.shape[0] != 1:
-            return torch.where(passed, self._head(local, glob, points, mask).argmax(-1), 0), deep
-        labels = torch.zeros(passed.shape, dtype=torch.long, device=points.device)
-        idx = passed[0].nonzero().squeeze(1)
-        if idx.numel():
-            logits = self._head(local[:, idx], glob, points, mask, queries=points[:, idx])
-            labels[:, idx] = logits.argmax(-1)
-        return labels, deep
+        labelled = mask & (self._screen(local, glob) > self.screen_threshold) if self.screen_width else mask
+        return torch.where(labelled, self._head(local, glob, points, mask).argmax(-1), 0), deep
 
     def predict_cloud(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`predict` of ONE cloud of valid points only, (1, N, 3): ``(labels (1, N), deep (1, N, F))``.
@@ -191,19 +181,7 @@ class PointSegNet(nn.Module):
     def kept_features(self, deep: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
         """(B, F) max pool of the encoder's LAST layer over the kept points (zeros where none), from the
         ``deep`` features :meth:`predict` returns; only the kept points run the remaining layers."""
-        b = keep.shape[0]
-        if keep.shape[1] == 0:  # a cloud without points
-            return deep.new_zeros(b, self.encoder.out_dim)
-        if self.global_layer == len(self.encoder.widths) - 1:
-            return masked_max_pool(deep, keep)
-        if b == 1:
-            if not bool(keep.any()):
-                return deep.new_zeros(1, self.encoder.out_dim)
-            return self.encoder.finish(deep[keep], self.global_layer).amax(dim=0, keepdim=True)
-        last = self.encoder.finish(deep[keep], self.global_layer)  # (K, F), >= 0 (ReLU)
-        cloud = torch.arange(b, device=keep.device).unsqueeze(1).expand_as(keep)[keep]
-        index = cloud.unsqueeze(1).expand(-1, last.shape[1])
-        return last.new_zeros(b, last.shape[1]).scatter_reduce_(0, index, last, "amax")
+        return self.encoder.compact_global(deep, keep, start=self.global_layer + 1)
 
     @classmethod
     def from_config(cls, config: dict) -> "PointSegNet":

@@ -111,22 +111,14 @@ def voxel_downsample(
     if not all_valid:
         fmin, fmax = torch.minimum(fmin, torch.zeros_like(fmin)), torch.maximum(fmax, torch.zeros_like(fmax))
     span = max(-float(fmin.min()), float(fmax.max()))
-    if span >= 2.0**31:
-        raise ValueError(
-            f"voxel_size={voxel_size} is too small for clouds spanning {span * voxel_size:.3g} units from "
-            f"the grid origin (over 2**31 voxels per axis); use a larger voxel_size"
-        )
+    _check_span(span, voxel_size)
 
     # One linear key per (cloud, voxel): cloud-major, then x, y, z. Invalid points get the key
     # b * cells, larger than every real key, so they form the last unique key, which is dropped.
     cmin = fmin.long()
     dims = [int(v) + 1 for v in (fmax.long() - cmin).tolist()]
     cells = dims[0] * dims[1] * dims[2]
-    if (b + 1) * cells >= 2**62:
-        raise ValueError(
-            f"voxel_size={voxel_size} gives {b} x {cells} voxel keys, more than int64 holds; "
-            f"use a larger voxel_size or smaller batches"
-        )
+    _check_keys(b, cells, voxel_size)
     strides = [dims[1] * dims[2], dims[2], 1]
     if (b + 1) * cells < 2**52:  # exact in float64: one matrix-vector product
         sv = torch.tensor(strides, dtype=torch.float64, device=dev)
@@ -202,6 +194,22 @@ def voxel_downsample(
     return _shaped()
 
 
+def _check_span(span: float, voxel_size: float) -> None:
+    if span >= 2.0**31:
+        raise ValueError(
+            f"voxel_size={voxel_size} is too small for clouds spanning {span * voxel_size:.3g} units from "
+            f"the grid origin (over 2**31 voxels per axis); use a larger voxel_size"
+        )
+
+
+def _check_keys(b: int, cells: int, voxel_size: float) -> None:
+    if (b + 1) * cells >= 2**62:
+        raise ValueError(
+            f"voxel_size={voxel_size} gives {b} x {cells} voxel keys, more than int64 holds; "
+            f"use a larger voxel_size or smaller batches"
+        )
+
+
 def _one_cloud_numpy(pts, valid, all_valid, voxel_size, m, origin, seed, out, out_mask) -> None:
     """The ``subsample="random"`` result for ONE cloud (N, 3) on the CPU, written into ``out`` (M, 3) and
     ``out_mask`` (M,): the batched path's arithmetic step for step (the same float ops in the same
@@ -214,16 +222,10 @@ def _one_cloud_numpy(pts, valid, all_valid, voxel_size, m, origin, seed, out, ou
     fcoords = np.floor((p - anchor) / voxel_size)
     fmin, fmax = np.floor((lo - anchor) / voxel_size), np.floor((hi - anchor) / voxel_size)
     span = max(-float(fmin.min()), float(fmax.max()))
-    if span >= 2.0**31:
-        raise ValueError(
-            f"voxel_size={voxel_size} is too small for clouds spanning {span * voxel_size:.3g} units from "
-            f"the grid origin (over 2**31 voxels per axis); use a larger voxel_size"
-        )
+    _check_span(span, voxel_size)
     cmin = fmin.astype(np.int64)
     dims = (fmax.astype(np.int64) - cmin + 1).tolist()
-    if 2 * dims[0] * dims[1] * dims[2] >= 2**62:
-        raise ValueError(f"voxel_size={voxel_size} gives 1 x {dims[0] * dims[1] * dims[2]} voxel keys, more than "
-                         f"int64 holds; use a larger voxel_size or smaller batches")
+    _check_keys(1, dims[0] * dims[1] * dims[2], voxel_size)
     ijk = fcoords.astype(np.int64) - cmin
     key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
     ukey, first, inv, counts = np.unique(key, return_index=True, return_inverse=True, return_counts=True)
