@@ -105,7 +105,7 @@ def test_numpy_window_search_finds_the_torch_searchs_neighbours(valid_fraction):
 
 
 def test_k_smallest_selects_what_topk_selects_ties_and_infinities_included():
-    from transforms.denoise import _k_smallest
+    from transforms.knn import _k_smallest
 
     g = torch.Generator().manual_seed(5)
     d = torch.rand(2, 40, 17, generator=g)
@@ -206,3 +206,25 @@ def test_tiny_training_run_lowers_the_loss(tmp_path):
     assert (tmp_path / "out" / "denoise_metrics.json").is_file()
     with pytest.raises(ValueError, match="unknown denoise params"):
         train_denoise(tmp_path / "ds", tmp_path / "out", {"nope": 1}, seed=0)
+
+
+@pytest.mark.parametrize("layers", [1, 2, 3])
+def test_fused_inference_equals_the_reference_forward_and_follows_weight_changes(layers):
+    """``denoise`` (inference: scales folded, matmuls fused) gives ``forward``'s points to float rounding,
+    for any depth, batch, mask and step schedule; after the weights change (in place, as an optimizer or
+    load_state_dict does) it uses the new ones."""
+    from transforms.denoise import ScoreDenoiseNet
+
+    torch.manual_seed(layers)
+    net, other = ScoreDenoiseNet(layers=layers, window=16).eval(), ScoreDenoiseNet(layers=layers, window=16)
+    pts, mask = torch.randn(2, 90, 3) * 6, torch.rand(2, 90) < 0.8
+    pts = torch.where(mask.unsqueeze(-1), pts, 0.0)
+    with torch.no_grad():
+        for steps, size, decay in [(1, 1.0, 1.0), (3, 0.7, 0.5)]:
+            torch.testing.assert_close(net.denoise(pts, mask, steps, size, decay), net(pts, mask, steps, size, decay),
+                                       rtol=1e-5, atol=1e-5)
+        before = net.denoise(pts, mask)
+        net.load_state_dict(other.state_dict())
+        after = net.denoise(pts, mask)
+        assert not torch.allclose(before, after)
+        torch.testing.assert_close(after, net(pts, mask), rtol=1e-5, atol=1e-5)

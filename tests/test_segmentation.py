@@ -377,3 +377,17 @@ def test_screen_and_global_layer_round_trip_through_the_weights_file(tmp_path):
         PointSegNet(PointNetEncoder(widths=(16, 32)), global_layer=2)
     with pytest.raises(ValueError, match="screen_width"):
         PointSegNet(PointNetEncoder(widths=(16, 32)), screen_width=-1)
+
+
+def test_one_cloud_local_moments_in_numpy_equal_the_batched_torch_pass():
+    """One cloud's moments (the per-step path, in numpy) equal those the batched torch pass gives it."""
+    from transforms.segnet import local_moments
+
+    g = torch.Generator().manual_seed(3)
+    pts, mask = torch.randn(2, 120, 3, generator=g) * 4, torch.rand(2, 120, generator=g) < 0.75
+    pts = torch.where(mask.unsqueeze(-1), pts, 0.0)
+    batched = local_moments(pts, mask, (1.0, 3.0), queries=pts[:, 7:30])
+    one = local_moments(pts[:1], mask[:1], (1.0, 3.0), queries=pts[:1, 7:30])
+    torch.testing.assert_close(one, batched[:1], rtol=1e-5, atol=1e-5)
+    full_one = local_moments(pts[1:, mask[1]], None, (0.5,))
+    torch.testing.assert_close(full_one, local_moments(pts, mask, (0.5,))[1:, mask[1]], rtol=1e-5, atol=1e-5)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 
 
@@ -118,7 +119,7 @@ def check_cloud(
             raise ValueError(f"{mask_name} must be a bool (or integer 0/1) tensor, got {mask.dtype}")
         if mask.dtype != torch.bool:
             mask = mask != 0
-    if points.numel() == 0 or bool(torch.isfinite(points.sum())):  # one cheap pass decides the common case
+    if points.numel() == 0 or _sum_is_finite(points):  # one cheap pass decides the common case
         return mask
     finite = torch.isfinite(points)
     bad = ~finite.all(dim=-1) & mask
@@ -129,3 +130,11 @@ def check_cloud(
             f"{points[first].tolist()}); valid points must be finite, or mask them out"
         )
     return mask
+
+
+def _sum_is_finite(points: torch.Tensor) -> bool:
+    """Whether the sum of all entries is finite (then every entry is). On the CPU in numpy: one env scan's
+    check costs ~3 us there against ~30 us for torch's sum + isfinite + host sync."""
+    if points.device.type == "cpu" and not points.requires_grad and points.dtype in (torch.float32, torch.float64):
+        return bool(np.isfinite(points.numpy().sum()))
+    return bool(torch.isfinite(points.sum()))

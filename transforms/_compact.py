@@ -3,6 +3,7 @@ masked cloud often holds a quarter fewer valid points than its size (rays that h
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 
@@ -14,12 +15,16 @@ def valid_subset(mask: torch.Tensor, min_size: int = 0) -> torch.Tensor | None:
     the subset would be the whole cloud, so the caller runs as before.
     """
     m = mask.shape[-1]
-    valid = mask.reshape(m)
-    n_valid = int(valid.sum())
-    min_size = max(int(min_size), 1)  # a cloud without a valid point still runs on one (masked) entry
+    valid = mask.reshape(m).cpu().numpy()  # numpy: a fraction of torch's per-op cost on one scan's mask
+    idx = np.flatnonzero(valid)
+    n_valid, min_size = idx.size, max(int(min_size), 1)  # a cloud without a valid point still runs on one entry
     if n_valid == m or max(n_valid, min_size) >= m:
         return None
-    if n_valid >= min_size:
-        return valid.nonzero().squeeze(1)
-    invalid = (~valid).nonzero().squeeze(1)[: min_size - n_valid]
-    return torch.cat([valid.nonzero().squeeze(1), invalid]).sort().values
+    if n_valid < min_size:
+        idx = np.sort(np.concatenate([idx, np.flatnonzero(~valid)[: min_size - n_valid]]))
+    return torch.from_numpy(idx).to(mask.device)
+
+
+def all_true(mask: torch.Tensor) -> bool:
+    """``bool(mask.all())``, without torch's reduction and host sync for a CPU tensor (~15 us a call here)."""
+    return bool(mask.numpy().all()) if mask.device.type == "cpu" else bool(mask.all())

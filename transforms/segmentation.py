@@ -7,6 +7,7 @@ import math
 import os
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
@@ -98,16 +99,18 @@ def segment_points(
             labels, deep = model.predict(pts, msk)
             keep = lut[labels] & msk
             kept = keep
-        else:  # one cloud (an env step): its valid points only
-            valid = msk[0].nonzero().squeeze(1)
-            labels = torch.zeros(1, m, dtype=torch.long, device=points.device)
-            keep = torch.zeros(1, m, dtype=torch.bool, device=points.device)
-            if valid.numel() == 0:  # a scan that saw nothing
-                deep, kept = pts.new_zeros(1, 0, model.encoder.widths[model.global_layer]), keep[:, :0]
+        else:  # one cloud (an env step): its valid points only, indexed in numpy (a fraction of torch's per-op cost)
+            dev = points.device
+            valid = np.flatnonzero(msk[0].cpu().numpy())
+            labels, keep = np.zeros((1, m), dtype=np.int64), np.zeros((1, m), dtype=bool)
+            if valid.size == 0:  # a scan that saw nothing
+                deep = pts.new_zeros(1, 0, model.encoder.widths[model.global_layer])
+                kept = torch.zeros(1, 0, dtype=torch.bool, device=dev)
             else:
-                sub_labels, deep = model.predict_cloud(pts[:, valid])
+                sub_labels, deep = model.predict_cloud(pts if valid.size == m else pts[:, torch.from_numpy(valid).to(dev)])
                 kept = lut[sub_labels]
-                labels[:, valid], keep[:, valid] = sub_labels, kept
+                labels[:, valid], keep[:, valid] = sub_labels.cpu().numpy(), kept.cpu().numpy()
+            labels, keep = torch.from_numpy(labels).to(dev), torch.from_numpy(keep).to(dev)
         out = (labels.reshape(*batch, m), keep.reshape(*batch, m))
         if return_features:
             feats = model.kept_features(deep, kept)

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
 from ._checks import check_int_at_least
+from ._inference import DerivedWeights, dense_numpy, layer_arrays, layer_norm_numpy, numpy_ok
 from .pointnet import PointNetEncoder, _SharedMLP, _widths, masked_max_pool
 
 __all__ = ["PointSegNet", "local_moments"]
@@ -34,6 +36,10 @@ def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float 
     whose underflow is slow on CPU).
     ``points`` must be zero at invalid entries; ``mask`` may be ``None`` when all are valid.
     """
+    if points.shape[0] == 1 and numpy_ok(points) and (queries is None or numpy_ok(queries)):  # one cloud: numpy
+        q = points[0] if queries is None else queries[0]
+        valid = None if mask is None else mask[0].numpy()
+        return torch.from_numpy(_local_moments_numpy(points[0].numpy(), q.numpy(), valid, scales, base, per_m))[None]
     qp = points if queries is None else queries
     sc = torch.tensor([float(v) for v in scales], dtype=points.dtype, device=points.device).view(-1, 1, 1, 1)
     sq = (points * points).sum(-1)
@@ -58,6 +64,34 @@ def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float 
 
 
 _PAIR_A, _PAIR_B = [0, 0, 1], [1, 2, 2]  # the xy, xz, yz products
+_LIFT_I = np.array([0, 0, 0, 0, 1, 2, 3, 1, 1, 2])  # rows of (1, x, y, z) whose products are
+_LIFT_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])  # 1 x y z xx yy zz xy xz yz
+_OUTER_I, _OUTER_J = np.array([0, 1, 2, 0, 0, 1]), np.array([0, 1, 2, 1, 2, 2])  # xx yy zz xy xz yz
+
+
+def _local_moments_numpy(p: np.ndarray, q: np.ndarray, valid: np.ndarray | None, scales, base: float,
+                         per_m: float) -> np.ndarray:
+    """:func:`local_moments` of ONE cloud in numpy: p (N, 3) (zeros at invalid entries), q (K, 3), valid
+    (N,) bool or None -> (K, 10 * S). The same formulas (float rounding aside) at a third of the time:
+    numpy's per-op cost on these small arrays is a fraction of torch's, and its 2-D matmuls are as fast."""
+    s, k = len(scales), q.shape[0]
+    sq, sq_q = (p * p).sum(1), (q * q).sum(1)
+    d2 = np.maximum(sq[:, None] + sq_q[None, :] - 2.0 * (p @ q.T), 0.0)  # (N, K)
+    sig = (np.asarray(scales, dtype=p.dtype)[:, None] * np.maximum(np.sqrt(sq_q) * per_m, base)).reshape(-1)
+    w = np.tile(d2, (1, s))  # (N, S * K), scale-major columns
+    w *= -1.0 / (sig * sig)
+    w += 1.0
+    np.maximum(w, 0.0, out=w)
+    ext = np.empty((4, p.shape[0]), dtype=p.dtype)  # rows 1, x, y, z (the 1 is 0 at invalid points)
+    ext[0] = 1.0 if valid is None else valid
+    ext[1:] = p.T
+    mom = (ext[_LIFT_I] * ext[_LIFT_J]) @ w  # (10, S * K)
+    c = np.maximum(mom[0], 1e-6)
+    rest = mom[1:] / c
+    mean, sec = rest[:3], rest[3:]
+    outer = mean[_OUTER_I] * mean[_OUTER_J]
+    feats = np.concatenate([np.log(c)[None], (mean - np.tile(q.T, (1, s))) / sig, (sec - outer) / (sig * sig)])
+    return np.ascontiguousarray(feats.reshape(10, s, k).transpose(2, 1, 0).reshape(k, s * 10))
 
 
 class PointSegNet(nn.Module):
@@ -109,6 +143,7 @@ class PointSegNet(nn.Module):
         self.norm0 = nn.LayerNorm(h0) if ln else nn.Identity()
         self.rest = _SharedMLP(h0, self.head_widths[1:], ln) if len(self.head_widths) > 1 else None
         self.out = nn.Linear(self.head_widths[-1], self.num_classes)
+        self._derived = DerivedWeights()  # numpy views of the weights for one-cloud inference
         if self.screen_width:
             w = self.screen_width
             self.screen_local = nn.Linear(self.encoder.local_dim, w)
@@ -172,15 +207,62 @@ class PointSegNet(nn.Module):
         glob = deep.amax(dim=1)
         if not self.screen_width:
             return self._head(local, glob, points, None).argmax(-1), deep
+        if numpy_ok(local):  # the head on a few points: numpy's per-op cost is a fraction of torch's
+            idx = np.flatnonzero(self._screen(local, glob)[0].numpy() > self.screen_threshold)
+            labels = np.zeros(points.shape[1], dtype=np.int64)
+            if idx.size:
+                p = points[0].numpy()
+                labels[idx] = self._head_numpy(local[0].numpy()[idx], glob[0].numpy(), p, p[idx]).argmax(-1)
+            return torch.from_numpy(labels)[None], deep
         labels = torch.zeros(points.shape[:2], dtype=torch.long, device=points.device)
         idx = (self._screen(local, glob)[0] > self.screen_threshold).nonzero().squeeze(1)
         if idx.numel():
             labels[:, idx] = self._head(local[:, idx], glob, points, None, queries=points[:, idx]).argmax(-1)
         return labels, deep
 
+    def _head_numpy(self, local: np.ndarray, glob: np.ndarray, points: np.ndarray, queries: np.ndarray) -> np.ndarray:
+        """:meth:`_head`'s logits (K, C) of one cloud in numpy: ``local`` (K, F) at the ``queries`` (K, 3)
+        among the cloud's valid ``points`` (N, 3), ``glob`` (G,)."""
+        a = self._derived.get(self, self._numpy_layers)
+        h = local @ a["local_proj"][0] + (a["local_proj"][1] + glob @ a["global_proj"])
+        if self.moments:
+            mom = _local_moments_numpy(points, queries, None, self.moments, 0.15, 0.04)
+            h += dense_numpy(mom, a["moment"]) @ a["moment_proj"]
+        if a["norm0"] is not None:
+            h = layer_norm_numpy(h, *a["norm0"])
+        h = np.maximum(h, 0.0, out=h)
+        for layer in a["rest"]:
+            h = dense_numpy(h, layer)
+        return dense_numpy(h, a["out"], relu=False)
+
+    def _numpy_layers(self) -> dict:
+        """numpy views of the head's and the encoder's last layers' weights (see ``transforms._inference``)."""
+        def view(t):
+            return t.detach().numpy()
+
+        enc = self.encoder.mlp
+        return {
+            "local_proj": (view(self.local_proj.weight).T, view(self.local_proj.bias)),
+            "global_proj": view(self.global_proj.weight).T,
+            "moment": layer_arrays(self.moment_mlp.linears[0], self.moment_mlp.norms[0]) if self.moments else None,
+            "moment_proj": view(self.moment_proj.weight).T if self.moments else None,
+            "norm0": ((view(self.norm0.weight), view(self.norm0.bias), self.norm0.eps)
+                      if isinstance(self.norm0, nn.LayerNorm) else None),
+            "rest": [layer_arrays(lin, norm) for lin, norm in zip(self.rest.linears, self.rest.norms)] if self.rest else [],
+            "out": layer_arrays(self.out),
+            "encoder_tail": [layer_arrays(lin, norm) for lin, norm in
+                             list(zip(enc.linears, enc.norms))[self.global_layer + 1:]],
+        }
+
     def kept_features(self, deep: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
         """(B, F) max pool of the encoder's LAST layer over the kept points (zeros where none), from the
         ``deep`` features :meth:`predict` returns; only the kept points run the remaining layers."""
+        if deep.shape[0] == 1 and numpy_ok(deep) and self.encoder.tnet is None:  # one cloud: numpy
+            x = deep[0].numpy()[keep[0].numpy()]
+            for layer in self._derived.get(self, self._numpy_layers)["encoder_tail"]:
+                x = dense_numpy(x, layer)
+            out = x.max(axis=0) if x.shape[0] else np.zeros(self.encoder.out_dim, dtype=x.dtype)
+            return torch.from_numpy(np.ascontiguousarray(out))[None]
         return self.encoder.compact_global(deep, keep, start=self.global_layer + 1)
 
     @classmethod

@@ -1,0 +1,116 @@
+"""k-nearest-neighbour graphs of fixed-size masked clouds: the exact search and the azimuth-window search
+for sensor-frame LiDAR scans that the denoiser's EdgeConv layers run on (``knn_graph``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+__all__ = ["knn_graph"]
+
+
+def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0) -> torch.Tensor:
+    """Indices (B, M, k) of the k nearest valid points of every point (itself included).
+
+    ``points`` (B, M, D) (D >= 2; the first two are x, y in the sensor frame) must be finite everywhere;
+    invalid points are never neighbours: where fewer than k valid candidates exist, the missing neighbours
+    are the point itself. ``window = 0`` is the exact k-NN
+    (an M x M distance matrix); ``window = W > 0`` an approximate one for sensor-frame scans: points are
+    sorted by azimuth around the sensor and each one's neighbours are searched among the W points nearest
+    to it in that order (3D neighbours of a scan have close azimuths; on recorded scans, M = 512, W = 64
+    finds ~0.9 of the exact 3D neighbours and is 2-3x faster, as ``topk`` over M x M dominates the cost).
+    """
+    b, m, dim = points.shape
+    k = min(k, m)
+    ar = torch.arange(m, device=points.device).view(1, m, 1)
+    if window <= 0 or window + 1 >= m:
+        d = torch.cdist(points, points).masked_fill(~mask.unsqueeze(1), math.inf)
+        dist, idx = d.topk(k, dim=-1, largest=False, sorted=False)
+        return torch.where(torch.isinf(dist), ar, idx)
+    w, h = int(window), int(window) // 2
+    if points.device.type == "cpu" and not points.requires_grad:
+        return torch.from_numpy(_window_knn_numpy(points.detach().numpy(), mask.numpy(), min(k, w + 1), w))
+    az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
+    # stable: rays of one LiDAR column share an azimuth, and a stable order makes the window the same
+    # whether or not the invalid points are in the array (see valid_subset)
+    order = az.argsort(dim=1, stable=True)
+    ps = points.transpose(1, 2).gather(2, order.unsqueeze(1).expand(-1, dim, -1))  # (b, dim, m), contiguous
+    ms = mask.gather(1, order)
+    pad = torch.cat([ps.new_zeros(b, dim, h), ps, ps.new_zeros(b, dim, w - h)], 2)
+    pm = torch.cat([ms.new_zeros(b, h), ms, ms.new_zeros(b, w - h)], 1)
+    d = (pad.unfold(2, w + 1, 1)[:, :, :m] - ps.unsqueeze(-1)).square_().sum(1)  # (b, m, w + 1)
+    d = d.masked_fill_(~pm.unfold(1, w + 1, 1)[:, :m], math.inf)
+    dist, j = _k_smallest(d, min(k, w + 1))
+    nbr = torch.where(torch.isinf(dist), ar, (j + ar - h).clamp_(0, m - 1))
+    orig = order.gather(1, nbr.reshape(b, -1)).view(b, m, -1)
+    return torch.empty_like(orig).scatter_(1, order.unsqueeze(-1).expand_as(orig), orig)
+
+
+_FAR = 1e15  # where the numpy search parks invalid points: squared distances ~1e30, finite in float32
+
+
+def _window_knn_numpy(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.ndarray:
+    """:func:`knn_graph`'s azimuth-window search in numpy (its per-op cost is a fraction of torch's on
+    these small arrays): (B, M, D) points, (B, M) bool -> (B, M, k) int64 indices. The same search;
+    invalid points and the window's padding sit at ``_FAR``, so they lose every comparison with a valid
+    candidate, and where picked for want of one, become the point itself, as in the torch search."""
+    b, m, dim = p.shape
+    h = w // 2
+    az = np.where(valid, np.arctan2(p[..., 1], p[..., 0]), np.float32(10.0))  # invalid ones sort last
+    order = np.argsort(az, axis=1, kind="stable")  # stable: see knn_graph
+    pad = np.full((b, dim, m + w), _FAR, dtype=p.dtype)  # coordinate-major: ~5x faster arithmetic below
+    ps = pad[:, :, h : h + m]
+    ps[...] = np.take_along_axis(p, order[..., None], axis=1).transpose(0, 2, 1)
+    all_valid = bool(valid.all())
+    if not all_valid:
+        vs = np.zeros((b, m + w), dtype=bool)  # validity in the padded sorted order
+        vs[:, h : h + m] = np.take_along_axis(valid, order, axis=1)
+        ps[np.broadcast_to(~vs[:, None, h : h + m], ps.shape)] = _FAR
+    st = pad.strides
+    win = np.lib.stride_tricks.as_strided(pad, (b, dim, m, w + 1), (st[0], st[1], st[2], st[2]), writeable=False)
+    d = np.square(win - ps[..., None]).sum(axis=1)  # (b, m, w + 1)
+    j = _k_smallest(torch.from_numpy(d), k)[1].numpy()  # window positions 0..w
+    pos = np.arange(m).reshape(1, m, 1)
+    nbr = np.clip(j + pos - h, 0, m - 1)
+    # all valid: the cloud is larger than the window, so every row has > k real candidates; otherwise an
+    # invalid pick (padding or an invalid point) means too few valid candidates: the point itself
+    if not all_valid:
+        missing = ~np.take_along_axis(vs, (j + pos).reshape(b, -1), axis=1).reshape(j.shape)
+        nbr = np.where(missing, pos, nbr)
+    orig = np.take_along_axis(order, nbr.reshape(b, -1), axis=1).reshape(b, m, -1)
+    out = np.empty_like(orig)
+    if b == 1:
+        out[0, order[0]] = orig[0]
+    else:
+        np.put_along_axis(out, np.broadcast_to(order[..., None], orig.shape), orig, axis=1)
+    return out
+
+
+def _k_smallest(d: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(values, indices)`` of the k smallest entries of each row of ``d`` (..., W), indices ascending.
+
+    On the CPU, rows whose k-th smallest value is finite and not tied are selected with numpy's
+    ``partition`` (about half the time of ``topk`` on 512 x 65 rows); the others go through ``topk``.
+    Ascending indices make the choice independent of which rows took which route.
+    """
+    if d.device.type != "cpu" or d.requires_grad or d.numel() == 0:
+        dist, j = d.topk(k, dim=-1, largest=False, sorted=False)
+        j, order = j.sort(dim=-1)
+        return dist.gather(-1, order), j
+    dn = d.detach().contiguous().numpy()
+    w = dn.shape[-1]
+    kth = np.partition(dn, k - 1, axis=-1)[..., k - 1 : k]
+    sel = dn <= kth  # at least k per row; exactly k everywhere when the total is
+    flat = np.flatnonzero(sel)
+    if flat.size == sel.size // w * k and np.isfinite(kth).all():  # the common case: one pass, no per-row work
+        rows = flat.size // k
+        j = (flat.reshape(rows, k) - (np.arange(rows) * w)[:, None]).reshape(*dn.shape[:-1], k)
+        return torch.from_numpy(dn.reshape(-1)[flat].reshape(j.shape)), torch.from_numpy(j)
+    ok = (np.count_nonzero(sel, axis=-1) == k) & np.isfinite(kth[..., 0])  # some row is not: mixed routes
+    j = np.empty((*dn.shape[:-1], k), dtype=np.int64)
+    j[ok] = np.nonzero(sel[ok])[-1].reshape(-1, k)
+    rest = torch.from_numpy(np.ascontiguousarray(dn[~ok])).topk(k, dim=-1, largest=False, sorted=False).indices
+    j[~ok] = rest.sort(dim=-1).values.numpy()
+    return torch.from_numpy(np.take_along_axis(dn, j, -1)), torch.from_numpy(j)
