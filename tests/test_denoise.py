@@ -228,3 +228,17 @@ def test_fused_inference_equals_the_reference_forward_and_follows_weight_changes
         after = net.denoise(pts, mask)
         assert not torch.allclose(before, after)
         torch.testing.assert_close(after, net(pts, mask), rtol=1e-5, atol=1e-5)
+
+
+def test_keyed_k_smallest_positions_equal_the_float_selection():
+    """The numpy window search's int64-key selection picks what ``_k_smallest`` picks (ties: the lower position)."""
+    from transforms.knn import _k_smallest, _k_smallest_positions
+
+    g = torch.Generator().manual_seed(5)
+    d = torch.rand(300, 65, generator=g).square()
+    d[:, 40] = 0.0  # a zero in every row
+    assert torch.equal(torch.from_numpy(_k_smallest_positions(d.numpy(), 8)), _k_smallest(d, 8)[1])
+    tied = torch.tensor([[3.0, 1.0, 1.0, 1.0, 2.0]])
+    assert _k_smallest_positions(tied.numpy(), 2).tolist() == [[1, 2]]
+    wide = torch.rand(4, 300, generator=g)  # positions need more than 8 bits
+    assert torch.equal(torch.from_numpy(_k_smallest_positions(wide.numpy(), 5)), _k_smallest(wide, 5)[1])

@@ -24,13 +24,13 @@ class DerivedWeights:
 
     def __init__(self):
         self._dicts: list | None = None  # the modules' parameter dicts (walking .modules() costs ~15-30 us)
-        self._key: tuple | None = None
+        self._key: list | None = None
         self._value: Any = None
 
     def get(self, module: nn.Module, build: Callable[[], Any]) -> Any:
         if self._dicts is None:
             self._dicts = [mod._parameters for mod in module.modules() if mod._parameters]
-        key = tuple((id(p), p._version, p.data_ptr()) for d in self._dicts for p in d.values() if p is not None)
+        key = [(id(p), p._version, p.data_ptr()) for d in self._dicts for p in d.values() if p is not None]
         if key != self._key:
             with torch.no_grad():
                 self._value = build()
@@ -68,8 +68,9 @@ def dense_numpy(x: np.ndarray, layer: tuple, relu: bool = True) -> np.ndarray:
 
 def layer_norm_numpy(y: np.ndarray, g: np.ndarray, beta: np.ndarray, eps: float) -> np.ndarray:
     """torch's LayerNorm over the last dim (biased variance) in numpy."""
-    y = y - y.mean(axis=-1, keepdims=True)
-    var = np.square(y).mean(axis=-1, keepdims=True)
+    n = y.shape[-1]  # np.add.reduce: ndarray.mean's Python wrapper costs more than the sum on these sizes
+    y = y - np.add.reduce(y, axis=-1, keepdims=True) * (1.0 / n)
+    var = np.add.reduce(np.square(y), axis=-1, keepdims=True) * (1.0 / n)
     y *= 1.0 / np.sqrt(var + eps)
     y *= g
     y += beta

@@ -71,7 +71,7 @@ def _window_knn_numpy(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.nd
     st = pad.strides
     win = np.lib.stride_tricks.as_strided(pad, (b, dim, m, w + 1), (st[0], st[1], st[2], st[2]), writeable=False)
     d = np.square(win - ps[..., None]).sum(axis=1)  # (b, m, w + 1)
-    j = _k_smallest(torch.from_numpy(d), k)[1].numpy()  # window positions 0..w
+    j = _k_smallest_positions(d, k) if d.dtype == np.float32 else _k_smallest(torch.from_numpy(d), k)[1].numpy()
     pos = np.arange(m).reshape(1, m, 1)
     nbr = np.clip(j + pos - h, 0, m - 1)
     # all valid: the cloud is larger than the window, so every row has > k real candidates; otherwise an
@@ -86,6 +86,20 @@ def _window_knn_numpy(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.nd
     else:
         np.put_along_axis(out, np.broadcast_to(order[..., None], orig.shape), orig, axis=1)
     return out
+
+
+def _k_smallest_positions(d: np.ndarray, k: int) -> np.ndarray:
+    """Positions (..., k), ascending, of the k smallest entries of each row of ``d`` (..., W) float32, finite
+    and >= 0, ties broken towards the lower position. A non-negative float's bits order like the float,
+    so each entry becomes one int64 key (bits << b | position) and a single ``np.partition`` selects
+    (a sixth less time than partitioning the floats and then locating the selected entries)."""
+    shift = max(1, (d.shape[-1] - 1).bit_length())
+    key = d.view(np.int32).astype(np.int64)
+    key <<= shift
+    key |= np.arange(d.shape[-1], dtype=np.int64)
+    j = np.partition(key, k - 1, axis=-1)[..., :k] & ((1 << shift) - 1)
+    j.sort(axis=-1)
+    return j
 
 
 def _k_smallest(d: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:

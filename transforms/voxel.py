@@ -10,6 +10,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite
 
 from ._base import CloudTransform, cloud_batch_shape, mask_spec, unbounded_spec
+from ._compact import all_true, any_true
 from ._sampling import farthest_point_sample, voxel_hash
 from ._checks import (
     check_choice,
@@ -74,8 +75,8 @@ def voxel_downsample(
         return _shaped()
     pts = points.reshape(b, n, 3)
     valid = mask.reshape(b, n)
-    all_valid = bool(valid.all())
-    if not all_valid and not bool(valid.any()):
+    all_valid = all_true(valid)
+    if not all_valid and not any_true(valid):
         return _shaped()
     if b == 1 and subsample == "random" and dev.type == "cpu" and not points.requires_grad:
         _one_cloud_numpy(pts[0], valid[0], all_valid, voxel_size, m, origin, seed, out[0], out_mask[0])
