@@ -1,6 +1,6 @@
 """Inference-time helpers for the per-step path: weights derived once from a module's parameters, and
-numpy versions of the small layers (on one env scan's arrays numpy's per-op cost is a fraction of torch's,
-and its 2-D matmuls are as fast)."""
+numpy versions of the small layers (on one env scan's arrays numpy's per-op cost is a fraction of torch's;
+the matmuls go through torch, see ``matmul``)."""
 
 from __future__ import annotations
 
@@ -55,10 +55,18 @@ def layer_arrays(linear: nn.Linear, norm: nn.Module | None = None) -> tuple:
     return wt, b, None, None, 0.0
 
 
+def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a @ b`` of 2-D numpy arrays, computed by torch. numpy's bundled OpenBLAS threads GEMMs from ~260k
+    multiply-adds on (sizes a scan's head reaches), and its idle threads then spin on a core: a second core
+    busy for nothing (measured: process CPU time 1.9x the thread's), which RL collector workers need.
+    torch's matmul follows ``torch.set_num_threads`` and costs the same here."""
+    return torch.mm(torch.from_numpy(a), torch.from_numpy(b)).numpy()
+
+
 def dense_numpy(x: np.ndarray, layer: tuple, relu: bool = True) -> np.ndarray:
     """Linear -> (LayerNorm) -> (ReLU) of (N, C) ``x`` with :func:`layer_arrays`' ``layer``."""
     wt, b, g, beta, eps = layer
-    y = x @ wt
+    y = matmul(x, wt)
     if b is not None:
         y += b
     if g is not None:

@@ -2,7 +2,9 @@
 
 The chain is built from config (``conf/transforms/``) and fed one frame at a time, as a collector worker
 does: the scans come from the env flown by the baseline planner, so they hold gates and the rival.
-Times are thread CPU time (what one core spends), medians over the recorded frames.
+Times are thread CPU time (what one core spends), medians over the recorded frames; the total's notes
+also give the process CPU time, which is larger when a library runs helper threads (a numpy BLAS call
+once spun a second core this way).
 """
 
 from __future__ import annotations
@@ -53,13 +55,13 @@ def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int =
     stages = build_pipeline(chain)
     data = record_frames(env_cfg, frames + warmup, seed)
     per_stage = [[] for _ in stages]
-    totals = []
+    totals, process_totals = [], []
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         for i, td in enumerate(data):
             td = td.clone()
-            total = 0.0
+            total, p0 = 0.0, time.process_time()
             for k, stage in enumerate(stages):
                 t0 = time.thread_time()
                 td = stage(td)
@@ -69,11 +71,13 @@ def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int =
                     per_stage[k].append(dt)
             if i >= warmup:
                 totals.append(total)
+                process_totals.append((time.process_time() - p0) * 1e3)
     finally:
         torch.set_num_threads(threads)
     rows = [{"name": f"chain stage {k + 1}: {entry['name']}", "median": statistics.median(per_stage[k]), "unit": "ms",
              "notes": "per scan, thread CPU"} for k, entry in enumerate(chain)]
     rows.append({"name": "chain total (" + " -> ".join(e["name"] for e in chain) + ")",
                  "median": statistics.median(totals), "unit": "ms",
-                 "notes": f"per scan, thread CPU, {len(totals)} env scans; target <= 5 ms"})
+                 "notes": f"per scan, thread CPU, {len(totals)} env scans (process CPU "
+                          f"{statistics.median(process_totals):.2f}); target <= 5 ms"})
     return rows
