@@ -15,7 +15,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from ._checks import check_int_at_least
-from ._inference import DerivedWeights, dense_numpy, layer_arrays, layer_norm_numpy, numpy_ok
+from ._inference import DerivedWeights, dense_numpy, layer_arrays, layer_norm_numpy, matmul, numpy_ok
 from .pointnet import PointNetEncoder, _SharedMLP, _widths, masked_max_pool
 
 __all__ = ["PointSegNet", "local_moments"]
@@ -72,11 +72,11 @@ _OUTER_I, _OUTER_J = np.array([0, 1, 2, 0, 0, 1]), np.array([0, 1, 2, 1, 2, 2]) 
 def _local_moments_numpy(p: np.ndarray, q: np.ndarray, valid: np.ndarray | None, scales, base: float,
                          per_m: float) -> np.ndarray:
     """:func:`local_moments` of ONE cloud in numpy: p (N, 3) (zeros at invalid entries), q (K, 3), valid
-    (N,) bool or None -> (K, 10 * S). The same formulas (float rounding aside) at a third of the time:
-    numpy's per-op cost on these small arrays is a fraction of torch's, and its 2-D matmuls are as fast."""
+    (N,) bool or None -> (K, 10 * S). The same formulas (float rounding aside) in less than half the time:
+    numpy's per-op cost on these small arrays is a fraction of torch's (the matmuls go through torch)."""
     s, k = len(scales), q.shape[0]
     sq, sq_q = (p * p).sum(1), (q * q).sum(1)
-    d2 = np.maximum(sq[:, None] + sq_q[None, :] - 2.0 * (p @ q.T), 0.0)  # (N, K)
+    d2 = np.maximum(sq[:, None] + sq_q[None, :] - 2.0 * matmul(p, q.T), 0.0)  # (N, K)
     sig = (np.asarray(scales, dtype=p.dtype)[:, None] * np.maximum(np.sqrt(sq_q) * per_m, base)).reshape(-1)
     w = np.tile(d2, (1, s))  # (N, S * K), scale-major columns
     w *= -1.0 / (sig * sig)
@@ -85,7 +85,7 @@ def _local_moments_numpy(p: np.ndarray, q: np.ndarray, valid: np.ndarray | None,
     ext = np.empty((4, p.shape[0]), dtype=p.dtype)  # rows 1, x, y, z (the 1 is 0 at invalid points)
     ext[0] = 1.0 if valid is None else valid
     ext[1:] = p.T
-    mom = (ext[_LIFT_I] * ext[_LIFT_J]) @ w  # (10, S * K)
+    mom = matmul(ext[_LIFT_I] * ext[_LIFT_J], w)  # (10, S * K)
     c = np.maximum(mom[0], 1e-6)
     rest = mom[1:] / c
     mean, sec = rest[:3], rest[3:]
@@ -224,10 +224,10 @@ class PointSegNet(nn.Module):
         """:meth:`_head`'s logits (K, C) of one cloud in numpy: ``local`` (K, F) at the ``queries`` (K, 3)
         among the cloud's valid ``points`` (N, 3), ``glob`` (G,)."""
         a = self._derived.get(self, self._numpy_layers)
-        h = local @ a["local_proj"][0] + (a["local_proj"][1] + glob @ a["global_proj"])
+        h = matmul(local, a["local_proj"][0]) + (a["local_proj"][1] + matmul(glob[None], a["global_proj"]))
         if self.moments:
             mom = _local_moments_numpy(points, queries, None, self.moments, 0.15, 0.04)
-            h += dense_numpy(mom, a["moment"]) @ a["moment_proj"]
+            h += matmul(dense_numpy(mom, a["moment"]), a["moment_proj"])
         if a["norm0"] is not None:
             h = layer_norm_numpy(h, *a["norm0"])
         h = np.maximum(h, 0.0, out=h)
