@@ -1,6 +1,4 @@
 - experiment=paper
 - seed=0
 - collector=sync
-- collector.total_frames=24000
-- train.eval_every_frames=12000
-- train.eval_episodes=2
+- collector.total_frames=96000

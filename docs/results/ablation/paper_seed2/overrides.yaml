@@ -1,0 +1,4 @@
+- experiment=paper
+- seed=2
+- collector=sync
+- collector.total_frames=96000
