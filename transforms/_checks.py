@@ -12,6 +12,8 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
+from ._inference import numpy_ok
+
 
 def check_positive(name: str, value: float) -> float:
     """``value`` must be a finite number > 0."""
@@ -135,6 +137,6 @@ def check_cloud(
 def _sum_is_finite(points: torch.Tensor) -> bool:
     """Whether the sum of all entries is finite (then every entry is). On the CPU in numpy: one env scan's
     check costs ~3 us there against ~30 us for torch's sum + isfinite + host sync."""
-    if points.device.type == "cpu" and not points.requires_grad and points.dtype in (torch.float32, torch.float64):
+    if numpy_ok(points):
         return bool(np.isfinite(points.numpy().sum()))
     return bool(torch.isfinite(points.sum()))

@@ -24,12 +24,3 @@ def valid_subset(mask: torch.Tensor, min_size: int = 0) -> torch.Tensor | None:
         idx = np.sort(np.concatenate([idx, np.flatnonzero(~valid)[: min_size - n_valid]]))
     return torch.from_numpy(idx).to(mask.device)
 
-
-def all_true(mask: torch.Tensor) -> bool:
-    """``bool(mask.all())``, without torch's reduction and host sync for a CPU tensor (~15 us a call here)."""
-    return bool(mask.numpy().all()) if mask.device.type == "cpu" else bool(mask.all())
-
-
-def any_true(mask: torch.Tensor) -> bool:
-    """``bool(mask.any())``, likewise."""
-    return bool(mask.numpy().any()) if mask.device.type == "cpu" else bool(mask.any())

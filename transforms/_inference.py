@@ -46,6 +46,16 @@ def numpy_ok(x: torch.Tensor) -> bool:
     return x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64) and not x.requires_grad
 
 
+def all_true(mask: torch.Tensor) -> bool:
+    """``bool(mask.all())``, without torch's reduction and host sync for a CPU tensor (~15 us a call here)."""
+    return bool(mask.numpy().all()) if mask.device.type == "cpu" else bool(mask.all())
+
+
+def any_true(mask: torch.Tensor) -> bool:
+    """``bool(mask.any())``, likewise."""
+    return bool(mask.numpy().any()) if mask.device.type == "cpu" else bool(mask.any())
+
+
 def layer_arrays(linear: nn.Linear, norm: nn.Module | None = None) -> tuple:
     """``(W^T, bias or None, LayerNorm weight, bias, eps)`` as numpy views (``None`` for an Identity norm)."""
     wt = linear.weight.detach().numpy().T

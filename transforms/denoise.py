@@ -24,8 +24,8 @@ from torch import nn
 from torchrl.data import Composite
 
 from ._base import CloudTransform, cloud_batch_shape, unbounded_spec
-from ._compact import all_true, valid_subset
-from ._inference import DerivedWeights
+from ._compact import valid_subset
+from ._inference import DerivedWeights, all_true
 from ._checks import check_cloud, check_int_at_least, check_keys, check_non_negative, check_positive
 from .knn import knn_graph
 
@@ -34,11 +34,16 @@ __all__ = ["ScoreDenoise", "ScoreDenoiseNet", "score_denoise", "knn_graph", "WEI
 WEIGHTS_PATH = Path(__file__).parent / "weights" / "denoise.pt"
 
 
+def _flat_index(idx: torch.Tensor) -> torch.Tensor:
+    """(B, M, k) per-cloud neighbour indices -> (B * M * k,) rows of the clouds' (B * M, C) flattening."""
+    b, m, _ = idx.shape
+    return idx.reshape(-1) if b == 1 else (idx + (torch.arange(b, device=idx.device) * m).view(b, 1, 1)).reshape(-1)
+
+
 def _gather(values: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     """values (B, M, C), idx (B, M, k) -> (B, M, k, C)."""
     b, m, k = idx.shape
-    flat = idx.reshape(-1) if b == 1 else (idx + (torch.arange(b, device=idx.device) * values.shape[1]).view(b, 1, 1)).view(-1)
-    return values.reshape(-1, values.shape[-1]).index_select(0, flat).view(b, m, k, -1)
+    return values.reshape(-1, values.shape[-1]).index_select(0, _flat_index(idx)).view(b, m, k, -1)
 
 
 class ScoreDenoiseNet(nn.Module):
@@ -117,9 +122,7 @@ class ScoreDenoiseNet(nn.Module):
         b, m, _ = points.shape
         w, fused = self.width, self._derived.get(self, self._fuse)
         idx = knn_graph(self.graph_space(points), mask, self.k, self.window)
-        flat_idx = (idx.reshape(-1) if b == 1 else
-                    (idx + (torch.arange(b, device=idx.device) * m).view(b, 1, 1)).reshape(-1))
-        k = idx.shape[-1]
+        flat_idx, k = _flat_index(idx), idx.shape[-1]
         p = points.reshape(b * m, 3)
         cen = p.index_select(0, flat_idx).view(b * m, k, 3).mean(dim=1) - p  # mean neighbour offset
         inp = p
@@ -196,22 +199,15 @@ def score_denoise(points: torch.Tensor, mask: torch.Tensor | None, model: ScoreD
     pts = points.reshape(-1, m, 3)
     msk = mask.reshape(-1, m)
     dtype = next(model.parameters()).dtype
-    all_valid = all_true(msk)
     # one cloud (an env step): run on its valid points only; the k-NN window keeps its minimum size
-    subset = valid_subset(msk, model.window + 2 if model.window > 0 else 0) if msk.shape[0] == 1 and not all_valid else None
-    if subset is not None:
-        msk_in, pts_in = msk[:, subset], pts[:, subset]
-        all_valid = all_true(msk_in)  # False when topped up with invalid entries
-    else:
-        msk_in, pts_in = msk, pts
+    subset = valid_subset(msk, model.window + 2 if model.window > 0 else 0) if msk.shape[0] == 1 else None
+    msk_in, pts_in = (msk, pts) if subset is None else (msk[:, subset], pts[:, subset])
+    all_valid = all_true(msk_in)  # of what the net sees: a subset topped up to the window holds invalid ones
     clean = pts_in if all_valid else torch.where(msk_in.unsqueeze(-1), pts_in, torch.zeros((), dtype=pts.dtype))
     with torch.no_grad():
-        res = model.denoise(clean.to(dtype), msk_in, steps, step_size, decay).to(pts.dtype)
+        out = model.denoise(clean.to(dtype), msk_in, steps, step_size, decay).to(pts.dtype)
     if subset is not None:
-        out = pts.clone()
-        out[:, subset] = res
-    else:
-        out = res
+        out = pts.index_copy(1, subset, out)  # the entries left out are invalid: kept as they are
     if not all_valid:
         out = torch.where(msk.unsqueeze(-1), out, pts)  # the originals, whatever invalid points held
     return out.reshape(*batch, m, 3)

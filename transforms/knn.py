@@ -8,6 +8,8 @@ import math
 import numpy as np
 import torch
 
+from ._inference import numpy_ok
+
 __all__ = ["knn_graph"]
 
 
@@ -30,8 +32,8 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
         dist, idx = d.topk(k, dim=-1, largest=False, sorted=False)
         return torch.where(torch.isinf(dist), ar, idx)
     w, h = int(window), int(window) // 2
-    if points.device.type == "cpu" and not points.requires_grad:
-        return torch.from_numpy(_window_knn_numpy(points.detach().numpy(), mask.numpy(), min(k, w + 1), w))
+    if numpy_ok(points):
+        return torch.from_numpy(_window_knn_numpy(points.numpy(), mask.numpy(), min(k, w + 1), w))
     az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
     # stable: rays of one LiDAR column share an azimuth, and a stable order makes the window the same
     # whether or not the invalid points are in the array (see valid_subset)
@@ -103,28 +105,8 @@ def _k_smallest_positions(d: np.ndarray, k: int) -> np.ndarray:
 
 
 def _k_smallest(d: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(values, indices)`` of the k smallest entries of each row of ``d`` (..., W), indices ascending.
-
-    On the CPU, rows whose k-th smallest value is finite and not tied are selected with numpy's
-    ``partition`` (about half the time of ``topk`` on 512 x 65 rows); the others go through ``topk``.
-    Ascending indices make the choice independent of which rows took which route.
-    """
-    if d.device.type != "cpu" or d.requires_grad or d.numel() == 0:
-        dist, j = d.topk(k, dim=-1, largest=False, sorted=False)
-        j, order = j.sort(dim=-1)
-        return dist.gather(-1, order), j
-    dn = d.detach().contiguous().numpy()
-    w = dn.shape[-1]
-    kth = np.partition(dn, k - 1, axis=-1)[..., k - 1 : k]
-    sel = dn <= kth  # at least k per row; exactly k everywhere when the total is
-    flat = np.flatnonzero(sel)
-    if flat.size == sel.size // w * k and np.isfinite(kth).all():  # the common case: one pass, no per-row work
-        rows = flat.size // k
-        j = (flat.reshape(rows, k) - (np.arange(rows) * w)[:, None]).reshape(*dn.shape[:-1], k)
-        return torch.from_numpy(dn.reshape(-1)[flat].reshape(j.shape)), torch.from_numpy(j)
-    ok = (np.count_nonzero(sel, axis=-1) == k) & np.isfinite(kth[..., 0])  # some row is not: mixed routes
-    j = np.empty((*dn.shape[:-1], k), dtype=np.int64)
-    j[ok] = np.nonzero(sel[ok])[-1].reshape(-1, k)
-    rest = torch.from_numpy(np.ascontiguousarray(dn[~ok])).topk(k, dim=-1, largest=False, sorted=False).indices
-    j[~ok] = rest.sort(dim=-1).values.numpy()
-    return torch.from_numpy(np.take_along_axis(dn, j, -1)), torch.from_numpy(j)
+    """``(values, indices)`` of the k smallest entries of each row of ``d`` (..., W), indices ascending (the
+    torch search, and the numpy one for float64; float32 scans take :func:`_k_smallest_positions`)."""
+    dist, j = d.topk(k, dim=-1, largest=False, sorted=False)
+    j, order = j.sort(dim=-1)
+    return dist.gather(-1, order), j

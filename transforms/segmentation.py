@@ -36,30 +36,27 @@ def load_segmentation_model(path: str | os.PathLike | None = None) -> PointSegNe
     return model.eval()
 
 
-def _keep_lookup(keep_classes: Sequence[int], num_classes: int, device=None) -> torch.Tensor:
-    """The (num_classes,) bool table "is this class kept", built once per setting (do not modify it)."""
+def _class_ids(keep_classes: Sequence[int], num_classes: int) -> tuple[int, ...]:
+    """The sorted, distinct class ids of ``keep_classes``; ``ValueError`` unless each is in [0, num_classes)."""
     try:
-        key = tuple(int(c) for c in keep_classes)
-    except (TypeError, ValueError):
-        raise ValueError(f"keep_classes must be a sequence of class ids, got {keep_classes!r}") from None
-    return _cached_lookup(key, num_classes, device)
-
-
-@functools.lru_cache(maxsize=64)
-def _cached_lookup(keep_classes: tuple, num_classes: int, device) -> torch.Tensor:
-    return _build_keep_lookup(keep_classes, num_classes).to(device)
-
-
-def _build_keep_lookup(keep_classes: Sequence[int], num_classes: int) -> torch.Tensor:
-    try:
-        classes = sorted({int(c) for c in keep_classes})
+        classes = tuple(sorted({int(c) for c in keep_classes}))
     except (TypeError, ValueError):
         raise ValueError(f"keep_classes must be a sequence of class ids, got {keep_classes!r}") from None
     if any(not 0 <= c < num_classes for c in classes):
         raise ValueError(f"keep_classes must be class ids in [0, {num_classes}), got {keep_classes!r}")
+    return classes
+
+
+def _keep_lookup(keep_classes: Sequence[int], num_classes: int, device=None) -> torch.Tensor:
+    """The (num_classes,) bool table "is this class kept", built once per setting (do not modify it)."""
+    return _cached_lookup(_class_ids(keep_classes, num_classes), num_classes, device)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_lookup(classes: tuple[int, ...], num_classes: int, device) -> torch.Tensor:
     lut = torch.zeros(num_classes, dtype=torch.bool)
-    lut[classes] = True
-    return lut
+    lut[list(classes)] = True
+    return lut.to(device)
 
 
 def segment_points(
@@ -148,8 +145,7 @@ class PointSegmentation(CloudTransform):
             model = load_segmentation_model(weights)
         if not isinstance(model, PointSegNet):
             raise ValueError(f"model must be a transforms.segnet.PointSegNet, got {type(model).__name__}")
-        _build_keep_lookup(keep_classes, model.num_classes)
-        self.keep_classes = tuple(sorted({int(c) for c in keep_classes}))
+        self.keep_classes = _class_ids(keep_classes, model.num_classes)
         if in_keys is None:
             in_keys = [("lidar", "points_ds"), ("lidar", "mask_ds")]
         if out_keys is None:

@@ -21,8 +21,11 @@ from .pointnet import PointNetEncoder, _SharedMLP, _widths, masked_max_pool
 __all__ = ["PointSegNet", "local_moments"]
 
 
-def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float = 0.15, per_m: float = 0.04,
-                  queries: torch.Tensor | None = None) -> torch.Tensor:
+MOMENT_BASE, MOMENT_PER_M = 0.15, 0.04  # local_moments' sigma: max(base, per_m * range), times the scale
+
+
+def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float = MOMENT_BASE,
+                  per_m: float = MOMENT_PER_M, queries: torch.Tensor | None = None) -> torch.Tensor:
     """Local shape features (B, N, 10 * len(scales)) of each point from its weighted neighbourhood.
 
     ``queries`` (B, K, 3), by default ``points``: the positions whose features are computed (B, K, ...),
@@ -143,7 +146,7 @@ class PointSegNet(nn.Module):
         self.norm0 = nn.LayerNorm(h0) if ln else nn.Identity()
         self.rest = _SharedMLP(h0, self.head_widths[1:], ln) if len(self.head_widths) > 1 else None
         self.out = nn.Linear(self.head_widths[-1], self.num_classes)
-        self._derived = DerivedWeights()  # numpy views of the weights for one-cloud inference
+        self._derived = DerivedWeights()  # numpy views of the head's weights for one-cloud inference
         if self.screen_width:
             w = self.screen_width
             self.screen_local = nn.Linear(self.encoder.local_dim, w)
@@ -226,7 +229,7 @@ class PointSegNet(nn.Module):
         a = self._derived.get(self, self._numpy_layers)
         h = matmul(local, a["local_proj"][0]) + (a["local_proj"][1] + matmul(glob[None], a["global_proj"]))
         if self.moments:
-            mom = _local_moments_numpy(points, queries, None, self.moments, 0.15, 0.04)
+            mom = _local_moments_numpy(points, queries, None, self.moments, MOMENT_BASE, MOMENT_PER_M)
             h += matmul(dense_numpy(mom, a["moment"]), a["moment_proj"])
         if a["norm0"] is not None:
             h = layer_norm_numpy(h, *a["norm0"])
@@ -236,11 +239,10 @@ class PointSegNet(nn.Module):
         return dense_numpy(h, a["out"], relu=False)
 
     def _numpy_layers(self) -> dict:
-        """numpy views of the head's and the encoder's last layers' weights (see ``transforms._inference``)."""
+        """numpy views of the head's weights (see ``transforms._inference``)."""
         def view(t):
             return t.detach().numpy()
 
-        enc = self.encoder.mlp
         return {
             "local_proj": (view(self.local_proj.weight).T, view(self.local_proj.bias)),
             "global_proj": view(self.global_proj.weight).T,
@@ -250,19 +252,11 @@ class PointSegNet(nn.Module):
                       if isinstance(self.norm0, nn.LayerNorm) else None),
             "rest": [layer_arrays(lin, norm) for lin, norm in zip(self.rest.linears, self.rest.norms)] if self.rest else [],
             "out": layer_arrays(self.out),
-            "encoder_tail": [layer_arrays(lin, norm) for lin, norm in
-                             list(zip(enc.linears, enc.norms))[self.global_layer + 1:]],
         }
 
     def kept_features(self, deep: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
         """(B, F) max pool of the encoder's LAST layer over the kept points (zeros where none), from the
         ``deep`` features :meth:`predict` returns; only the kept points run the remaining layers."""
-        if deep.shape[0] == 1 and numpy_ok(deep) and self.encoder.tnet is None:  # one cloud: numpy
-            x = deep[0].numpy()[keep[0].numpy()]
-            for layer in self._derived.get(self, self._numpy_layers)["encoder_tail"]:
-                x = dense_numpy(x, layer)
-            out = x.max(axis=0) if x.shape[0] else np.zeros(self.encoder.out_dim, dtype=x.dtype)
-            return torch.from_numpy(np.ascontiguousarray(out))[None]
         return self.encoder.compact_global(deep, keep, start=self.global_layer + 1)
 
     @classmethod

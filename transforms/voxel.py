@@ -10,7 +10,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite
 
 from ._base import CloudTransform, cloud_batch_shape, mask_spec, unbounded_spec
-from ._compact import all_true, any_true
+from ._inference import all_true, any_true, numpy_ok
 from ._sampling import farthest_point_sample, voxel_hash
 from ._checks import (
     check_choice,
@@ -78,7 +78,7 @@ def voxel_downsample(
     all_valid = all_true(valid)
     if not all_valid and not any_true(valid):
         return _shaped()
-    if b == 1 and subsample == "random" and dev.type == "cpu" and not points.requires_grad:
+    if b == 1 and subsample == "random" and numpy_ok(points):
         _one_cloud_numpy(pts[0], valid[0], all_valid, voxel_size, m, origin, seed, out[0], out_mask[0])
         return _shaped()
     if b == 1 and not all_valid:  # one cloud (an env step): keep its valid points, then no masking below
