@@ -23,6 +23,7 @@ from tensordict import TensorDictBase
 from torch import nn
 from torchrl.data import Composite
 
+from . import _native
 from ._base import CloudTransform, cloud_batch_shape, unbounded_spec
 from ._compact import valid_subset
 from ._inference import DerivedWeights, all_true
@@ -123,12 +124,19 @@ class ScoreDenoiseNet(nn.Module):
         w, fused = self.width, self._derived.get(self, self._fuse)
         idx = knn_graph(self.graph_space(points), mask, self.k, self.window)
         flat_idx, k = _flat_index(idx), idx.shape[-1]
-        p = points.reshape(b * m, 3)
-        cen = p.index_select(0, flat_idx).view(b * m, k, 3).mean(dim=1) - p  # mean neighbour offset
+        p = points.reshape(b * m, 3).contiguous()
+        lib = _native.library() if p.device.type == "cpu" and p.dtype == torch.float32 else None
+        if lib is not None:  # the gathers, means and maxes in compiled loops (the same values)
+            cen = _native.neighbour_mean_offset(lib, p, flat_idx, k)
+        else:
+            cen = p.index_select(0, flat_idx).view(b * m, k, 3).mean(dim=1) - p  # mean neighbour offset
         inp = p
         for layer, (weight, bias) in enumerate(fused["layers"]):
             y = torch.addmm(bias, inp, weight)  # [neighbour part | centre part (| score_in's part)]
-            h = torch.relu_(y[:, :w].index_select(0, flat_idx).view(b * m, k, w).amax(dim=1) + y[:, w: 2 * w])
+            if lib is not None:
+                h = _native.gather_max_add_relu(lib, y, flat_idx, k, w)
+            else:
+                h = torch.relu_(y[:, :w].index_select(0, flat_idx).view(b * m, k, w).amax(dim=1) + y[:, w: 2 * w])
             if layer + 1 < self.n_layers:
                 inp = torch.cat([inp, h], dim=-1)
         z0 = torch.addmm(y[:, 2 * w:], torch.cat([cen, h], dim=-1), fused["rest"])

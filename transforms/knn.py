@@ -8,6 +8,7 @@ import math
 import numpy as np
 import torch
 
+from . import _native
 from ._inference import numpy_ok
 
 __all__ = ["knn_graph"]
@@ -26,14 +27,15 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
     """
     b, m, dim = points.shape
     k = min(k, m)
-    ar = torch.arange(m, device=points.device).view(1, m, 1)
     if window <= 0 or window + 1 >= m:
+        ar = torch.arange(m, device=points.device).view(1, m, 1)
         d = torch.cdist(points, points).masked_fill(~mask.unsqueeze(1), math.inf)
         dist, idx = d.topk(k, dim=-1, largest=False, sorted=False)
         return torch.where(torch.isinf(dist), ar, idx)
     w, h = int(window), int(window) // 2
     if numpy_ok(points):
         return torch.from_numpy(_window_knn_numpy(points.numpy(), mask.numpy(), min(k, w + 1), w))
+    ar = torch.arange(m, device=points.device).view(1, m, 1)
     az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
     # stable: rays of one LiDAR column share an azimuth, and a stable order makes the window the same
     # whether or not the invalid points are in the array (see valid_subset)
@@ -62,6 +64,9 @@ def _window_knn_numpy(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.nd
     h = w // 2
     az = np.where(valid, np.arctan2(p[..., 1], p[..., 0]), np.float32(10.0))  # invalid ones sort last
     order = np.argsort(az, axis=1, kind="stable")  # stable: see knn_graph
+    lib = _native.library() if p.dtype == np.float32 else None
+    if lib is not None:  # the rest in one compiled loop (the same arithmetic: the same indices)
+        return _native.window_knn(lib, p, order, valid, k, w, bool(valid.all()))
     pad = np.full((b, dim, m + w), _FAR, dtype=p.dtype)  # coordinate-major: ~5x faster arithmetic below
     ps = pad[:, :, h : h + m]
     ps[...] = np.take_along_axis(p, order[..., None], axis=1).transpose(0, 2, 1)

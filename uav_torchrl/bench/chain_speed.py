@@ -4,16 +4,20 @@ The chain is built from config (``conf/transforms/``) and fed one frame at a tim
 does: the scans come from the env flown by the baseline planner, so they hold gates and the rival.
 Times are thread CPU time (what one core spends), medians over the recorded frames; the total's notes
 also give the process CPU time, which is larger when a library runs helper threads (a numpy BLAS call
-once spun a second core this way).
+once spun a second core this way). With the compiled kernels loaded, the chain is also timed without them
+on the same scans, interleaved, for the ratio.
 """
 
 from __future__ import annotations
 
+import contextlib
 import statistics
 import time
 
 import torch
 from tensordict import TensorDict
+
+from transforms import _native
 
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
@@ -45,39 +49,56 @@ def record_frames(env_cfg: dict, frames: int, seed: int = 0) -> list[TensorDict]
     return out
 
 
-def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int = 0, warmup: int = 5) -> list[dict]:
+def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int = 0, warmup: int = 5,
+                compare_kernels: bool = True) -> list[dict]:
     """Rows ``{name, median, unit, notes}``: each stage's and the whole chain's median ms per scan.
 
-    ``chain`` is a ``transforms`` config list (``conf/transforms/*.yaml``).
+    ``chain`` is a ``transforms`` config list (``conf/transforms/*.yaml``). The stages run as a user gets
+    them: with the compiled kernels where they load (``transforms._native``). With ``compare_kernels``
+    and the kernels loaded, every scan also runs the chain with them switched off, right after, and a last
+    row gives that total and the ratio (the two measured side by side on the same scans).
     """
     if not chain:
         return []
     stages = build_pipeline(chain)
     data = record_frames(env_cfg, frames + warmup, seed)
+    with_kernels = _native.library() is not None
+    modes = [with_kernels] + ([False] if with_kernels and compare_kernels else [])
     per_stage = [[] for _ in stages]
-    totals, process_totals = [], []
+    totals = {mode: [] for mode in modes}
+    process_totals = []
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        for i, td in enumerate(data):
-            td = td.clone()
-            total, p0 = 0.0, time.process_time()
-            for k, stage in enumerate(stages):
-                t0 = time.thread_time()
-                td = stage(td)
-                dt = (time.thread_time() - t0) * 1e3
-                total += dt
+        for i, frame in enumerate(data):
+            for mode in modes:
+                td = frame.clone()
+                total, p0 = 0.0, time.process_time()
+                with contextlib.nullcontext() if mode == with_kernels else _native.switched_off():
+                    for k, stage in enumerate(stages):
+                        t0 = time.thread_time()
+                        td = stage(td)
+                        dt = (time.thread_time() - t0) * 1e3
+                        total += dt
+                        if i >= warmup and mode == with_kernels:
+                            per_stage[k].append(dt)
                 if i >= warmup:
-                    per_stage[k].append(dt)
-            if i >= warmup:
-                totals.append(total)
-                process_totals.append((time.process_time() - p0) * 1e3)
+                    totals[mode].append(total)
+                    if mode == with_kernels:
+                        process_totals.append((time.process_time() - p0) * 1e3)
     finally:
         torch.set_num_threads(threads)
+    kernels = "compiled kernels" if with_kernels else f"no compiled kernels: {_native.status()}"
     rows = [{"name": f"chain stage {k + 1}: {entry['name']}", "median": statistics.median(per_stage[k]), "unit": "ms",
-             "notes": "per scan, thread CPU"} for k, entry in enumerate(chain)]
-    rows.append({"name": "chain total (" + " -> ".join(e["name"] for e in chain) + ")",
-                 "median": statistics.median(totals), "unit": "ms",
-                 "notes": f"per scan, thread CPU, {len(totals)} env scans (process CPU "
+             "notes": f"per scan, thread CPU, {kernels}"} for k, entry in enumerate(chain)]
+    names = " -> ".join(e["name"] for e in chain)
+    main = statistics.median(totals[with_kernels])
+    rows.append({"name": f"chain total ({names})", "median": main, "unit": "ms",
+                 "notes": f"per scan, thread CPU, {len(totals[with_kernels])} env scans, {kernels} (process CPU "
                           f"{statistics.median(process_totals):.2f}); target <= 5 ms"})
+    if len(modes) == 2:
+        off = statistics.median(totals[False])
+        rows.append({"name": "chain total, kernels switched off", "median": off, "unit": "ms",
+                     "notes": f"the same scans, right after each: the numpy/torch path; {off / main:.2f}x the "
+                              f"time with the kernels"})
     return rows

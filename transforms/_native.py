@@ -1,0 +1,160 @@
+"""Compiled kernels for the per-step path (``_kernels.c``), built on first use with the system's C compiler.
+
+On one env scan the denoiser's k-NN search and EdgeConv aggregations are a few hundred thousand float
+operations spread over ~50 numpy and torch ops, and each op costs a fixed ~5-10 us here: three plain C
+loops do the same work in a fraction of that. They are optional: where no compiler is found, the build
+fails, or ``UAV_TORCHRL_NATIVE=0`` is set, :func:`library` returns ``None`` (after one warning when a
+build was tried) and every caller takes its numpy/torch path, which computes the same values (tested).
+
+The library is compiled once per source version into ``$UAV_TORCHRL_CACHE``, else
+``$XDG_CACHE_HOME/uav_torchrl`` or ``~/.cache/uav_torchrl`` (the system temp dir when that is not
+writable), through a temporary file renamed into place, so that processes starting together (collector
+workers) never load a half-written library. ``CC`` picks the compiler (default ``cc``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import hashlib
+import os
+import platform
+import shlex
+import subprocess
+import tempfile
+import threading
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+__all__ = ["library", "status", "switched_off", "window_knn", "gather_max_add_relu", "neighbour_mean_offset"]
+
+SOURCE = Path(__file__).with_name("_kernels.c")
+# exact float32 arithmetic in the source's order: no fast-math, no fused multiply-adds
+FLAGS = ["-O3", "-std=c99", "-fPIC", "-shared", "-fno-fast-math", "-ffp-contract=off"]
+ENV_SWITCH = "UAV_TORCHRL_NATIVE"
+
+_lock = threading.Lock()
+_state: dict = {"tried": False, "lib": None, "reason": "not built yet"}
+
+
+def _cache_dirs() -> list[Path]:
+    if os.environ.get("UAV_TORCHRL_CACHE"):
+        return [Path(os.environ["UAV_TORCHRL_CACHE"])]
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return [base / "uav_torchrl", Path(tempfile.gettempdir()) / f"uav_torchrl-{os.getuid()}"]
+
+
+def _build() -> Path:
+    """The compiled library's path, compiling it when no cache dir holds this source's build."""
+    compiler = shlex.split(os.environ.get("CC") or "cc")
+    source = SOURCE.read_bytes()
+    # keyed by what decides the code's behaviour (the source, the flags, the CPU family), not by the compiler
+    tag = hashlib.sha256(source + " ".join(FLAGS).encode() + platform.machine().encode()).hexdigest()[:16]
+    name = f"kernels-{tag}.so"
+    errors = []
+    for cache in _cache_dirs():
+        target = cache / name
+        if target.is_file():
+            return target
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(suffix=".so", dir=cache)
+            os.close(fd)
+        except OSError as exc:
+            errors.append(f"{cache}: {exc}")
+            continue
+        try:
+            done = subprocess.run([*compiler, *FLAGS, str(SOURCE), "-o", tmp], capture_output=True, text=True,
+                                  timeout=120)
+            if done.returncode != 0:
+                raise OSError(f"{' '.join(compiler)} failed: {done.stderr.strip()[-500:]}")
+            os.replace(tmp, target)
+            return target
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    raise OSError("no writable cache dir: " + "; ".join(errors))
+
+
+def _load(path: Path) -> ctypes.CDLL:
+    lib = ctypes.CDLL(str(path))
+    i64, ptr = ctypes.c_int64, ctypes.c_void_p
+    lib.window_knn.argtypes = [ptr, ptr, ptr, i64, i64, i64, i64, i64, ctypes.c_int, ptr]
+    lib.window_knn.restype = ctypes.c_int
+    lib.gather_max_add_relu.argtypes = [ptr, i64, ptr, i64, i64, i64, ptr]
+    lib.gather_max_add_relu.restype = None
+    lib.neighbour_mean_offset.argtypes = [ptr, ptr, i64, i64, ptr]
+    lib.neighbour_mean_offset.restype = None
+    return lib
+
+
+def library() -> ctypes.CDLL | None:
+    """The loaded kernels, or ``None`` when they are switched off or cannot be built (see :func:`status`)."""
+    if _state["tried"]:
+        return _state["lib"]
+    with _lock:
+        if not _state["tried"]:
+            if os.environ.get(ENV_SWITCH, "1") == "0":
+                _state["reason"] = f"switched off by {ENV_SWITCH}=0"
+            else:
+                try:
+                    _state["lib"], _state["reason"] = _load(_build()), "loaded"
+                except (OSError, subprocess.SubprocessError) as exc:
+                    _state["reason"] = f"build failed: {exc}"
+                    warnings.warn(f"transforms: compiled kernels unavailable ({exc}); the numpy/torch path runs "
+                                  f"instead (the same results, more slowly)", RuntimeWarning,
+                                  stacklevel=2)
+            _state["tried"] = True
+    return _state["lib"]
+
+
+def status() -> str:
+    """Why :func:`library` returns what it does: ``'loaded'``, switched off, or the build error."""
+    library()
+    return _state["reason"]
+
+
+@contextlib.contextmanager
+def switched_off():
+    """Within the block every caller takes its numpy/torch path (for comparisons and benchmarks; not
+    thread-safe: it switches the kernels off for the whole process)."""
+    library()
+    saved = _state["lib"]
+    _state["lib"] = None
+    try:
+        yield
+    finally:
+        _state["lib"] = saved
+
+
+def window_knn(lib: ctypes.CDLL, p: np.ndarray, order: np.ndarray, valid: np.ndarray, k: int, w: int,
+               all_valid: bool) -> np.ndarray:
+    """``_kernels.c``'s window_knn: p (B, M, D) float32, order (B, M) int64 (the stable azimuth sort),
+    valid (B, M) bool -> (B, M, k) int64 neighbour indices (knn.py's ``_window_knn_numpy``)."""
+    b, m, dim = p.shape
+    p, order, valid = np.ascontiguousarray(p), np.ascontiguousarray(order), np.ascontiguousarray(valid)
+    out = np.empty((b, m, k), dtype=np.int64)
+    if lib.window_knn(p.ctypes.data, order.ctypes.data, valid.ctypes.data, b, m, dim, k, w, int(all_valid),
+                      out.ctypes.data) != 0:
+        raise MemoryError("window_knn: out of memory")
+    return out
+
+
+def gather_max_add_relu(lib: ctypes.CDLL, y: torch.Tensor, flat_idx: torch.Tensor, k: int, w: int) -> torch.Tensor:
+    """``relu(y[idx, :w].max over the k neighbours + y[:, w:2w])`` of y (N, C >= 2w) float32 (rows contiguous)
+    and flat_idx (N * k,) int64 rows of y -> (N, w)."""
+    n = y.shape[0]
+    out = torch.empty((n, w), dtype=y.dtype)
+    lib.gather_max_add_relu(y.data_ptr(), y.stride(0), flat_idx.data_ptr(), n, k, w, out.data_ptr())
+    return out
+
+
+def neighbour_mean_offset(lib: ctypes.CDLL, p: torch.Tensor, flat_idx: torch.Tensor, k: int) -> torch.Tensor:
+    """The mean of each point's k neighbours minus the point: p (N, 3) float32 contiguous, flat_idx
+    (N * k,) int64 -> (N, 3)."""
+    out = torch.empty_like(p)
+    lib.neighbour_mean_offset(p.data_ptr(), flat_idx.data_ptr(), p.shape[0], k, out.data_ptr())
+    return out
