@@ -44,7 +44,8 @@ def _cache_dirs() -> list[Path]:
     if os.environ.get("UAV_TORCHRL_CACHE"):
         return [Path(os.environ["UAV_TORCHRL_CACHE"])]
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return [base / "uav_torchrl", Path(tempfile.gettempdir()) / f"uav_torchrl-{os.getuid()}"]
+    user = os.getuid() if hasattr(os, "getuid") else "user"
+    return [base / "uav_torchrl", Path(tempfile.gettempdir()) / f"uav_torchrl-{user}"]
 
 
 def _build() -> Path:
@@ -102,7 +103,7 @@ def library() -> ctypes.CDLL | None:
             else:
                 try:
                     _state["lib"], _state["reason"] = _load(_build()), "loaded"
-                except (OSError, subprocess.SubprocessError) as exc:
+                except Exception as exc:  # noqa: BLE001 - optional: any failure means the numpy/torch path
                     _state["reason"] = f"build failed: {exc}"
                     warnings.warn(f"transforms: compiled kernels unavailable ({exc}); the numpy/torch path runs "
                                   f"instead (the same results, more slowly)", RuntimeWarning,
