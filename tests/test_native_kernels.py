@@ -54,6 +54,14 @@ def test_compiled_window_knn_gives_the_numpy_searchs_indices_bit_for_bit(valid_f
         assert torch.equal(fast, ref)
 
 
+def test_compiled_window_knn_rejects_sizes_out_of_range():
+    p, valid = np.zeros((1, 10, 4), np.float32), np.ones((1, 10), bool)
+    order = np.arange(10)[None]
+    for k, w in [(0, 8), (10, 8)]:
+        with pytest.raises(ValueError, match=f"k = {k}, window = {w}"):
+            _native.window_knn(_native.library(), p, order, valid, k, w, True)
+
+
 def test_compiled_edge_aggregation_and_neighbour_mean_equal_the_torch_ops():
     g = torch.Generator().manual_seed(0)
     n, k, w = 300, 8, 32

@@ -43,10 +43,11 @@ static void insert_lanes(float *b, const float *v, int64_t k)
  * p (b, m, dim) points; order (b, m) the stable azimuth order; valid (b, m) 0/1; k <= w + 1;
  * all_valid: every point of every cloud is valid. out (b, m, k): each point's neighbours, ascending in the
  * sorted order (ties broken towards the lower window position, as numpy's keyed partition does).
- * Returns 0, or -1 when out of memory. */
+ * Returns 0; -1 when out of memory; -2 for sizes out of range (k < 1, k > w + 1, w < 0, m < 1). */
 int window_knn(const float *p, const int64_t *order, const uint8_t *valid, int64_t b, int64_t m, int64_t dim,
                int64_t k, int64_t w, int all_valid, int64_t *out)
 {
+    if (k < 1 || w < 0 || k > w + 1 || m < 1 || dim < 1) return -2;
     const int64_t h = w / 2, span = m + w + LANES; /* LANES more: the last lanes may run past the cloud */
     float *pad = malloc(sizeof(float) * (size_t)(dim * span));  /* coordinate-major, sorted, padded */
     uint8_t *vs = malloc((size_t)span);                          /* validity in the padded sorted order */

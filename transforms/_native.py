@@ -138,8 +138,12 @@ def window_knn(lib: ctypes.CDLL, p: np.ndarray, order: np.ndarray, valid: np.nda
     b, m, dim = p.shape
     p, order, valid = np.ascontiguousarray(p), np.ascontiguousarray(order), np.ascontiguousarray(valid)
     out = np.empty((b, m, k), dtype=np.int64)
-    if lib.window_knn(p.ctypes.data, order.ctypes.data, valid.ctypes.data, b, m, dim, k, w, int(all_valid),
-                      out.ctypes.data) != 0:
+    rc = lib.window_knn(p.ctypes.data, order.ctypes.data, valid.ctypes.data, b, m, dim, k, w, int(all_valid),
+                        out.ctypes.data)
+    if rc == -2:
+        raise ValueError(f"window_knn: k = {k}, window = {w}, {m} points of dim {dim}: needs 1 <= k <= window + 1 "
+                         f"and at least one point")
+    if rc != 0:
         raise MemoryError("window_knn: out of memory")
     return out
 
