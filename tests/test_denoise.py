@@ -10,7 +10,7 @@ from torchrl.envs.utils import check_env_specs
 
 from transforms import ScoreDenoise, ScoreDenoiseNet, VoxelDownsample, score_denoise
 from transforms.denoise import WEIGHTS_PATH, knn_graph
-from transforms.testing import RandomCloudEnv
+from transforms.testing import RandomCloudEnv, scan_grid
 
 
 @pytest.fixture(scope="module")
@@ -58,22 +58,13 @@ def test_masks_respected_and_leading_dims(net):
     torch.testing.assert_close(ScoreDenoise(net, steps=2)(td)["lidar", "points_dn"], out)
 
 
-def _scan_grid(valid_fraction: float, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """A LiDAR-like (1, 512, 3) cloud: 32 azimuths x 16 elevations (columns share an azimuth), random ranges."""
-    g = torch.Generator().manual_seed(seed)
-    az, el = torch.meshgrid(torch.linspace(-0.8, 0.8, 32), torch.linspace(-0.3, 0.3, 16), indexing="ij")
-    r = 5 + 15 * torch.rand(32, 16, generator=g)
-    pts = torch.stack([r * el.cos() * az.cos(), r * el.cos() * az.sin(), r * el.sin()], -1).reshape(1, 512, 3)
-    return pts, torch.rand(1, 512, generator=g) < valid_fraction
-
-
 @pytest.mark.parametrize("valid_fraction", [0.0, 0.05, 0.6, 1.0])
 def test_one_cloud_runs_on_its_valid_points_with_the_batched_result(valid_fraction):
     """A single cloud is denoised on its valid points only (fewer than the k-NN window's minimum: topped up
     with invalid ones); the answer equals the full-size pass that a batch of clouds takes."""
     model = ScoreDenoise.pretrained().model
-    pts, mask = _scan_grid(valid_fraction, seed=3)
-    other, other_mask = _scan_grid(0.5, seed=4)
+    pts, mask = scan_grid(valid_fraction, seed=3)
+    other, other_mask = scan_grid(0.5, seed=4)
     alone = score_denoise(pts, mask, model)
     batched = score_denoise(torch.cat([pts, other]), torch.cat([mask, other_mask]), model)[:1]
     assert torch.equal(alone, batched)
@@ -96,8 +87,8 @@ def test_knn_never_picks_invalid_points():
 def test_numpy_window_search_finds_the_torch_searchs_neighbours(valid_fraction):
     """On the CPU the azimuth-window k-NN runs in numpy; the torch search (taken for inputs that need
     gradients) finds the same neighbour sets."""
-    pts = torch.cat([_scan_grid(valid_fraction, seed=s)[0] for s in (1, 2)])
-    mask = torch.cat([_scan_grid(valid_fraction, seed=s)[1] for s in (1, 2)])
+    pts = torch.cat([scan_grid(valid_fraction, seed=s)[0] for s in (1, 2)])
+    mask = torch.cat([scan_grid(valid_fraction, seed=s)[1] for s in (1, 2)])
     fast = knn_graph(pts, mask, 8, 64)
     slow = knn_graph(pts.clone().requires_grad_(True), mask, 8, 64)
     # the valid points' neighbours (an invalid point's row is never read: its output is its input)

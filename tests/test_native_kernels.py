@@ -14,6 +14,7 @@ import torch
 from transforms import ScoreDenoise, score_denoise
 from transforms import _native
 from transforms.knn import knn_graph
+from transforms.testing import scan_grid
 
 ROOT = Path(__file__).resolve().parents[1]
 HAVE_CC = shutil.which(os.environ.get("CC", "cc").split()[0]) is not None
@@ -22,16 +23,12 @@ pytestmark = pytest.mark.skipif(not HAVE_CC or os.environ.get(_native.ENV_SWITCH
                                 reason="no C compiler here, or the kernels are switched off")
 
 
-def _scan(valid_fraction: float, seed: int, m_az: int = 32) -> tuple[torch.Tensor, torch.Tensor]:
-    """A LiDAR-like (1, m_az * 16, 3) cloud in graph space (columns of 16 rays share an azimuth, so the
-    azimuth sort has ties), with some exact duplicate points (distance ties inside the window)."""
-    g = torch.Generator().manual_seed(seed)
-    az, el = torch.meshgrid(torch.linspace(-0.8, 0.8, m_az), torch.linspace(-0.3, 0.3, 16), indexing="ij")
-    r = 5 + 15 * torch.rand(m_az, 16, generator=g)
-    pts = torch.stack([r * el.cos() * az.cos(), r * el.cos() * az.sin(), r * el.sin()], -1).reshape(1, -1, 3)
-    pts[0, 1::7] = pts[0, 0::7][: pts[0, 1::7].shape[0]]  # duplicates
-    net = ScoreDenoise.pretrained().model
-    return net.graph_space(pts), torch.rand(1, pts.shape[1], generator=g) < valid_fraction
+def _scan(valid_fraction: float, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`scan_grid` in the denoiser's graph space (columns share an azimuth: ties in the azimuth sort),
+    with some exact duplicate points (distance ties inside the window)."""
+    pts, mask = scan_grid(valid_fraction, seed)
+    pts[0, 1::7] = pts[0, 0::7][: pts[0, 1::7].shape[0]]
+    return ScoreDenoise.pretrained().model.graph_space(pts), mask
 
 
 def test_kernels_build_and_load_where_a_compiler_exists():

@@ -39,7 +39,7 @@ static void insert_lanes(float *b, const float *v, int64_t k)
 #endif
 }
 
-/* knn.py's _window_knn_numpy after its azimuth sort, for float32 clouds.
+/* knn.py's _window_knn_numpy (given the same azimuth order) for float32 clouds.
  * p (b, m, dim) points; order (b, m) the stable azimuth order; valid (b, m) 0/1; k <= w + 1;
  * all_valid: every point of every cloud is valid. out (b, m, k): each point's neighbours, ascending in the
  * sorted order (ties broken towards the lower window position, as numpy's keyed partition does).

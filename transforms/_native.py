@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-__all__ = ["library", "status", "switched_off", "window_knn", "gather_max_add_relu", "neighbour_mean_offset"]
+__all__ = ["library", "library_for", "status", "switched_off", "window_knn", "gather_max_add_relu", "neighbour_mean_offset"]
 
 SOURCE = Path(__file__).with_name("_kernels.c")
 # exact float32 arithmetic in the source's order: no fast-math, no fused multiply-adds
@@ -110,6 +110,17 @@ def library() -> ctypes.CDLL | None:
                                   stacklevel=2)
             _state["tried"] = True
     return _state["lib"]
+
+
+def library_for(x: torch.Tensor | np.ndarray) -> ctypes.CDLL | None:
+    """:func:`library` where the kernels take ``x``: float32 in CPU memory (a tensor: not tracked by
+    autograd, since the kernels compute no gradients); ``None`` otherwise."""
+    if isinstance(x, torch.Tensor):
+        if x.dtype != torch.float32 or x.device.type != "cpu" or x.requires_grad:
+            return None
+    elif x.dtype != np.float32:
+        return None
+    return library()
 
 
 def status() -> str:

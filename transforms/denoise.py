@@ -125,7 +125,7 @@ class ScoreDenoiseNet(nn.Module):
         idx = knn_graph(self.graph_space(points), mask, self.k, self.window)
         flat_idx, k = _flat_index(idx), idx.shape[-1]
         p = points.reshape(b * m, 3).contiguous()
-        lib = _native.library() if p.device.type == "cpu" and p.dtype == torch.float32 else None
+        lib = _native.library_for(p)
         if lib is not None:  # the gathers, means and maxes in compiled loops (the same values)
             cen = _native.neighbour_mean_offset(lib, p, flat_idx, k)
         else:

@@ -27,15 +27,15 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
     """
     b, m, dim = points.shape
     k = min(k, m)
-    if window <= 0 or window + 1 >= m:
-        ar = torch.arange(m, device=points.device).view(1, m, 1)
+    exact = window <= 0 or window + 1 >= m
+    if not exact and numpy_ok(points):
+        return torch.from_numpy(_window_knn_cpu(points.numpy(), mask.numpy(), min(k, int(window) + 1), int(window)))
+    ar = torch.arange(m, device=points.device).view(1, m, 1)
+    if exact:
         d = torch.cdist(points, points).masked_fill(~mask.unsqueeze(1), math.inf)
         dist, idx = d.topk(k, dim=-1, largest=False, sorted=False)
         return torch.where(torch.isinf(dist), ar, idx)
     w, h = int(window), int(window) // 2
-    if numpy_ok(points):
-        return torch.from_numpy(_window_knn_numpy(points.numpy(), mask.numpy(), min(k, w + 1), w))
-    ar = torch.arange(m, device=points.device).view(1, m, 1)
     az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
     # stable: rays of one LiDAR column share an azimuth, and a stable order makes the window the same
     # whether or not the invalid points are in the array (see valid_subset)
@@ -55,18 +55,26 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
 _FAR = 1e15  # where the numpy search parks invalid points: squared distances ~1e30, finite in float32
 
 
-def _window_knn_numpy(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.ndarray:
-    """:func:`knn_graph`'s azimuth-window search in numpy (its per-op cost is a fraction of torch's on
-    these small arrays): (B, M, D) points, (B, M) bool -> (B, M, k) int64 indices. The same search;
-    invalid points and the window's padding sit at ``_FAR``, so they lose every comparison with a valid
-    candidate, and where picked for want of one, become the point itself, as in the torch search."""
+def _window_knn_cpu(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.ndarray:
+    """:func:`knn_graph`'s azimuth-window search on CPU arrays (their per-op cost is a fraction of torch's
+    tensors'): (B, M, D) points, (B, M) bool -> (B, M, k) int64 indices. After the azimuth sort, a float32
+    cloud takes the compiled loop where it loads (``transforms._native``: the same arithmetic, so the same
+    indices), anything else the numpy search."""
+    order = np.argsort(np.where(valid, np.arctan2(p[..., 1], p[..., 0]), np.float32(10.0)),  # invalid ones last
+                       axis=1, kind="stable")  # stable: see knn_graph
+    lib = _native.library_for(p)
+    if lib is not None:
+        return _native.window_knn(lib, p, order, valid, k, w, bool(valid.all()))
+    return _window_knn_numpy(p, valid, order, k, w)
+
+
+def _window_knn_numpy(p: np.ndarray, valid: np.ndarray, order: np.ndarray, k: int, w: int) -> np.ndarray:
+    """The window search in numpy, given the points' stable azimuth ``order`` (B, M). The same search as
+    the torch one; invalid points and the window's padding sit at ``_FAR``, so they lose every comparison
+    with a valid candidate, and where picked for want of one, become the point itself, as in the torch
+    search."""
     b, m, dim = p.shape
     h = w // 2
-    az = np.where(valid, np.arctan2(p[..., 1], p[..., 0]), np.float32(10.0))  # invalid ones sort last
-    order = np.argsort(az, axis=1, kind="stable")  # stable: see knn_graph
-    lib = _native.library() if p.dtype == np.float32 else None
-    if lib is not None:  # the rest in one compiled loop (the same arithmetic: the same indices)
-        return _native.window_knn(lib, p, order, valid, k, w, bool(valid.all()))
     pad = np.full((b, dim, m + w), _FAR, dtype=p.dtype)  # coordinate-major: ~5x faster arithmetic below
     ps = pad[:, :, h : h + m]
     ps[...] = np.take_along_axis(p, order[..., None], axis=1).transpose(0, 2, 1)

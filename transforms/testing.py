@@ -13,7 +13,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-__all__ = ["RandomCloudEnv", "plane_and_boxes"]
+__all__ = ["RandomCloudEnv", "plane_and_boxes", "scan_grid"]
 
 
 def plane_and_boxes(
@@ -49,6 +49,17 @@ def plane_and_boxes(
     is_ground = torch.zeros(len(points), dtype=torch.bool)
     is_ground[:n_ground] = True
     return points, is_ground
+
+
+def scan_grid(valid_fraction: float, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """A LiDAR-like sensor-frame cloud: ``(points (1, 512, 3), mask (1, 512) bool)``, 32 azimuths x 16
+    elevations (each column of rays shares an azimuth), ranges uniform in [5, 20] m, each point valid with
+    probability ``valid_fraction``."""
+    g = torch.Generator().manual_seed(seed)
+    az, el = torch.meshgrid(torch.linspace(-0.8, 0.8, 32), torch.linspace(-0.3, 0.3, 16), indexing="ij")
+    r = 5 + 15 * torch.rand(32, 16, generator=g)
+    pts = torch.stack([r * el.cos() * az.cos(), r * el.cos() * az.sin(), r * el.sin()], -1).reshape(1, 512, 3)
+    return pts, torch.rand(1, 512, generator=g) < valid_fraction
 
 
 class RandomCloudEnv(EnvBase):

@@ -10,7 +10,6 @@ on the same scans, interleaved, for the ratio.
 
 from __future__ import annotations
 
-import contextlib
 import statistics
 import time
 
@@ -49,6 +48,16 @@ def record_frames(env_cfg: dict, frames: int, seed: int = 0) -> list[TensorDict]
     return out
 
 
+def _time_chain(stages: list, frame: TensorDict) -> tuple[list[float], float]:
+    """Each stage's thread CPU ms on a copy of ``frame``, and the process CPU ms of the whole chain."""
+    td, times, p0 = frame.clone(), [], time.process_time()
+    for stage in stages:
+        t0 = time.thread_time()
+        td = stage(td)
+        times.append((time.thread_time() - t0) * 1e3)
+    return times, (time.process_time() - p0) * 1e3
+
+
 def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int = 0, warmup: int = 5,
                 compare_kernels: bool = True) -> list[dict]:
     """Rows ``{name, median, unit, notes}``: each stage's and the whole chain's median ms per scan.
@@ -63,41 +72,36 @@ def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int =
     stages = build_pipeline(chain)
     data = record_frames(env_cfg, frames + warmup, seed)
     with_kernels = _native.library() is not None
-    modes = [with_kernels] + ([False] if with_kernels and compare_kernels else [])
-    per_stage = [[] for _ in stages]
-    totals = {mode: [] for mode in modes}
-    process_totals = []
+    compare = with_kernels and compare_kernels
+    per_stage, totals, process_totals, off_totals = [[] for _ in stages], [], [], []
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         for i, frame in enumerate(data):
-            for mode in modes:
-                td = frame.clone()
-                total, p0 = 0.0, time.process_time()
-                with contextlib.nullcontext() if mode == with_kernels else _native.switched_off():
-                    for k, stage in enumerate(stages):
-                        t0 = time.thread_time()
-                        td = stage(td)
-                        dt = (time.thread_time() - t0) * 1e3
-                        total += dt
-                        if i >= warmup and mode == with_kernels:
-                            per_stage[k].append(dt)
-                if i >= warmup:
-                    totals[mode].append(total)
-                    if mode == with_kernels:
-                        process_totals.append((time.process_time() - p0) * 1e3)
+            times, process = _time_chain(stages, frame)
+            if compare:
+                with _native.switched_off():
+                    off_times, _ = _time_chain(stages, frame)
+            if i < warmup:
+                continue
+            for k, dt in enumerate(times):
+                per_stage[k].append(dt)
+            totals.append(sum(times))
+            process_totals.append(process)
+            if compare:
+                off_totals.append(sum(off_times))
     finally:
         torch.set_num_threads(threads)
     kernels = "compiled kernels" if with_kernels else f"no compiled kernels: {_native.status()}"
     rows = [{"name": f"chain stage {k + 1}: {entry['name']}", "median": statistics.median(per_stage[k]), "unit": "ms",
              "notes": f"per scan, thread CPU, {kernels}"} for k, entry in enumerate(chain)]
     names = " -> ".join(e["name"] for e in chain)
-    main = statistics.median(totals[with_kernels])
+    main = statistics.median(totals)
     rows.append({"name": f"chain total ({names})", "median": main, "unit": "ms",
-                 "notes": f"per scan, thread CPU, {len(totals[with_kernels])} env scans, {kernels} (process CPU "
+                 "notes": f"per scan, thread CPU, {len(totals)} env scans, {kernels} (process CPU "
                           f"{statistics.median(process_totals):.2f}); target <= 5 ms"})
-    if len(modes) == 2:
-        off = statistics.median(totals[False])
+    if compare:
+        off = statistics.median(off_totals)
         rows.append({"name": "chain total, kernels switched off", "median": off, "unit": "ms",
                      "notes": f"the same scans, right after each: the numpy/torch path; {off / main:.2f}x the "
                               f"time with the kernels"})
