@@ -38,7 +38,7 @@ def test_tilted_plane_and_orientation():
 
 
 def test_matches_open3d_segment_plane():
-    o3d = pytest.importorskip("open3d")
+    o3d = pytest.importorskip("open3d", exc_type=ImportError)  # also when its system libraries are missing
     pts, _ = plane_and_boxes(6000, 2000, seed=2)
     keep, plane = ransac_ground_mask(pts, None, distance_threshold=0.1, iterations=64, seed=0)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts.numpy()))

@@ -24,7 +24,7 @@ def _sorted_rows(a: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("voxel_size", [0.1, 0.37, 1.0])
 def test_centroids_equal_open3d_float64(voxel_size):
-    o3d = pytest.importorskip("open3d")
+    o3d = pytest.importorskip("open3d", exc_type=ImportError)  # also when its system libraries are missing
     pts = _cloud(20_000, seed=1, dtype=torch.float64)
     mask = torch.rand(len(pts), generator=torch.Generator().manual_seed(2)) > 0.2
     garbage = pts.clone()

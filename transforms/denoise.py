@@ -300,7 +300,8 @@ def load_weights(path: str | Path) -> tuple[ScoreDenoiseNet, dict]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # a corrupt or foreign file
-        raise ValueError(f"{path}: not a ScoreDenoise weights file ({type(exc).__name__}: {exc})") from None
+        reason = (str(exc).strip().splitlines() or [""])[0]
+        raise ValueError(f"{path}: not a ScoreDenoise weights file ({type(exc).__name__}: {reason})") from None
     if not isinstance(payload, dict) or payload.get("format") != "score_denoise/1":
         raise ValueError(f"{path}: not a ScoreDenoise weights file (no 'format': 'score_denoise/1')")
     model = ScoreDenoiseNet(**payload["config"])

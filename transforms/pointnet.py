@@ -210,7 +210,8 @@ def load_weights(path: str | os.PathLike, kind: str) -> dict:
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # noqa: BLE001 - any unreadable file gets the same clear message
-        raise ValueError(f"weights file {str(path)!r} could not be read: {err}") from err
+        reason = (str(err).strip().splitlines() or [""])[0]
+        raise ValueError(f"weights file {str(path)!r} could not be read ({type(err).__name__}: {reason})") from None
     if not isinstance(blob, dict) or blob.get("kind") != kind or "state_dict" not in blob:
         got = blob.get("kind") if isinstance(blob, dict) else type(blob).__name__
         raise ValueError(f"weights file {str(path)!r} holds {got!r}, expected a {kind!r} file")

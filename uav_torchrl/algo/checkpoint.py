@@ -1,10 +1,18 @@
-"""Training checkpoints: model, optimizer, counters, std schedule and config in one atomic file."""
+"""Training checkpoints: model, optimizer, counters, std schedule and config in one atomic file.
+
+Loading never runs code from the file: checkpoints are read with ``torch.load(weights_only=True)``, which
+rebuilds tensors and plain containers (dict, list, tuple, str, int, float, bool, None) and refuses every
+other pickled global (a callable, a class) before anything is constructed. ``save_checkpoint`` turns numpy
+values into those plain types first, so what it writes always loads that way.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import io
+import pickle
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -78,10 +86,27 @@ def record_weights_validation(checkpoint: str | Path, eval_json: str | Path) -> 
     return entry
 
 
+def plain_state(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays as Python numbers and lists, tuples kept: what
+    ``torch.load(weights_only=True)`` rebuilds. Anything else that is not a tensor or a plain container
+    raises ``TypeError`` naming its type (it would make the checkpoint unloadable)."""
+    import numpy as np
+
+    if isinstance(value, (np.generic, np.ndarray)):  # before float: np.float64 is a float subclass
+        return value.tolist()
+    if isinstance(value, torch.Tensor) or value is None or type(value) in (bool, int, float, str):
+        return value
+    if isinstance(value, dict):
+        return {plain_state(k): plain_state(v) for k, v in value.items()}
+    if type(value) in (list, tuple):
+        return type(value)(plain_state(v) for v in value)
+    raise TypeError(f"a checkpoint holds tensors and plain Python values only, got {type(value).__name__}: {value!r}")
+
+
 def _write_state(path: str | Path, state: dict) -> Path:
     """``torch.save`` of a checkpoint's state, written atomically (a crash leaves the previous file)."""
     buf = io.BytesIO()
-    torch.save(state, buf)
+    torch.save(plain_state(state), buf)
     return atomic_write_bytes(path, buf.getvalue())
 
 
@@ -113,10 +138,27 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint {str(path)!r} does not exist")
-    state = torch.load(path, map_location="cpu", weights_only=False)
+    state = safe_torch_load(path, what="uav-torchrl PPO checkpoint")
     if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise ValueError(f"{str(path)!r} is not a uav-torchrl PPO checkpoint (format {FORMAT})")
+        found = state.get("format") if isinstance(state, dict) else type(state).__name__
+        raise ValueError(f"{str(path)!r} is not a uav-torchrl PPO checkpoint: format {found!r}, expected {FORMAT!r}")
     return state
+
+
+def safe_torch_load(path: str | Path, what: str) -> Any:
+    """``torch.load(path, weights_only=True)`` on the CPU, with a one-line ``ValueError`` naming the file
+    for anything that is not a readable torch file of tensors and plain values (random bytes, a truncated
+    write, a pickle that asks for a callable or a class: such a global is refused, never imported or run)."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError, KeyError,
+            TypeError) as exc:
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()] or [type(exc).__name__]
+        # torch's refusal of a pickled global spans many lines; the one naming the global is what matters
+        reason = next((line.split("WeightsUnpickler error: ")[-1].split(" was not an allowed global")[0] + " (refused)"
+                       for line in lines if "Unsupported global" in line), lines[0])
+        raise ValueError(f"{str(path)!r} cannot be loaded as a {what} (only tensors and plain values are read, "
+                         f"nothing in the file runs): {reason}") from None
 
 
 def load_policy(path: str | Path):

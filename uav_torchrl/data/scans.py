@@ -174,7 +174,7 @@ def load_scans(path: str | Path, split: str = "train") -> TensorDict:
     split_dir = Path(path) / split
     if not split_dir.is_dir():
         raise FileNotFoundError(f"{path} has no {split}/ split")
-    td = TensorDict.load_memmap(split_dir)
+    td = TensorDict.load_memmap(split_dir, allow_pickle=False)  # a dataset never runs code
     missing = sorted(set(KEYS) - set(td.keys()))
     if missing:
         raise ValueError(f"{split_dir}: missing keys {missing}")
