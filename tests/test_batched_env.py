@@ -38,3 +38,39 @@ def test_the_single_env_still_flies_its_golden_trajectories(scenario):
     for key in ("state", "position", "reward"):
         np.testing.assert_allclose(got[key], ref[key], atol=TOL.get(key, 1e-5), err_msg=key)
     np.testing.assert_allclose(got["reset_state"], ref["reset_state"], atol=1e-4)
+
+
+def replay_batch(scenario: str, seeds: tuple[int, ...]) -> list[dict[str, np.ndarray]]:
+    """Each golden stream's actions through env i of one ``GateRaceBatch`` seeded with seeds[0]
+    (so env i gets seeds[0] + i), resetting an env alone (the others keep flying) when it ends."""
+    from uav_torchrl.envs.batch import GateRaceBatch
+
+    refs = [golden.load(scenario, s) for s in seeds]
+    batch = GateRaceBatch(len(seeds), **golden.SCENARIOS[scenario])
+    first = batch.reset(seed=seeds[0])
+    out = [{"state": [], "position": [], "reward": [], "reset_state": [obs["state"]]} for obs, _ in first]
+    for t in range(golden.STEPS):
+        actions = np.stack([ref["action"][t] for ref in refs])
+        steps = batch.step(actions)
+        ended = []
+        for i, (obs, reward, terminated, truncated, info) in enumerate(steps):
+            out[i]["state"].append(obs["state"])
+            out[i]["position"].append(info["position"])
+            out[i]["reward"].append(reward)
+            if terminated or truncated:
+                ended.append(i)
+        for i, (obs, _) in zip(ended, batch.reset(envs=ended)):
+            out[i]["reset_state"].append(obs["state"])
+    batch.close()
+    return [{k: np.asarray(v) for k, v in o.items()} for o in out]
+
+
+@pytest.mark.parametrize("scenario", list(golden.SCENARIOS))
+def test_env_i_of_a_batch_flies_the_single_env_golden_trajectory_of_seed_s_plus_i(scenario):
+    """Same actions, same trajectory, across partial resets, with the rival (replayed on the fixed track,
+    flown live on the random ones), gate jitter and wind."""
+    for i, got in enumerate(replay_batch(scenario, golden.SEEDS)):
+        ref = golden.load(scenario, golden.SEEDS[i])
+        for key in ("state", "position", "reward"):
+            np.testing.assert_allclose(got[key], ref[key], atol=TOL.get(key, 1e-5), err_msg=f"env {i} {key}")
+        np.testing.assert_allclose(got["reset_state"], ref["reset_state"], atol=1e-4, err_msg=f"env {i} resets")

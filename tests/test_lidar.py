@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from uav_torchrl.sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LABEL_NONE, LidarParams, apply_range_noise
+from uav_torchrl.sim.lidar import (LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LABEL_NONE, LidarParams, apply_range_noise,
+                                   scan_from_hits)
 
 from .conftest import make_env, straight_track
 
@@ -45,8 +46,8 @@ def test_rival_drone_is_labelled_drone():
     env.reset(seed=0)
     world = env.world
     world.reset_drone(1, (4.0, 0.0, 5.0), 0.0, spinning=True)  # 4 m ahead of the sensor
-    s = world.states[0]
-    scan = world.lidar.scan(s.pos, s.rot, np.random.default_rng(0))
+    dist, labels, _ = world.cast()
+    scan = scan_from_hits(dist, labels, env._dirs32, env.lidar_params, np.random.default_rng(0))
     assert scan.truth_labels[0] == LABEL_DRONE
     assert scan.truth_points[0, 0] == pytest.approx(4.0 - 0.15, abs=1e-3)  # front face of the 0.3 m body
 

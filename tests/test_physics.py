@@ -19,24 +19,26 @@ def test_hover_holds_altitude_and_thrust_equals_weight(straight_env):
     assert not term and not trunc
     heights = np.array([i["position"][2] for i in infos])
     assert np.max(np.abs(heights - z0)) < 0.05
-    drone = env.world.drones[0]
-    assert drone.last_thrust == pytest.approx(drone.params.weight, rel=0.01)
+    assert env.world.last_thrust == pytest.approx(env.params.drone.weight, rel=0.01)
 
 
 def test_motors_off_free_fall_at_g():
     env = make_env(straight_track(start=(0.0, 0.0, 20.0, 0.0)), noise=False, drone={"drag_xy": 0.0, "drag_z": 0.0})
     env.reset(seed=0)
-    drone, client = env.world.drones[0], env.world.client
-    drone.rpm = [0.0] * 4
-    z0 = drone.read_state().pos[2]
+    world = env.world.world  # the RaceWorld; drone 0 is the agent
+    world.rotors.rpm[0] = 0.0
+    agent, body = np.array([0]), [world.body_ids[0]]
+    z0 = world.pos[0, 2]
     steps = 120  # 0.5 s at 240 Hz
     for _ in range(steps):
-        drone.apply_motor_commands([0.0] * 4, drone.read_state())
-        pb.stepSimulation(physicsClientId=client)
+        force, torque = world.rotors.wrench(agent, np.zeros((1, 4)), world.rot[agent], world.vel[agent])
+        pb.applyExternalForce(body[0], -1, force[0].tolist(), world.pos[0].tolist(), pb.WORLD_FRAME,
+                              physicsClientId=world.client)
+        pb.stepSimulation(physicsClientId=world.client)
+        world._read(agent, body)
     t = steps / 240.0
-    fallen = z0 - drone.read_state().pos[2]
-    assert fallen == pytest.approx(0.5 * GRAVITY * t * t, rel=0.02)
-    assert drone.read_state().vel[2] == pytest.approx(-GRAVITY * t, rel=0.01)
+    assert z0 - world.pos[0, 2] == pytest.approx(0.5 * GRAVITY * t * t, rel=0.02)
+    assert world.vel[0, 2] == pytest.approx(-GRAVITY * t, rel=0.01)
 
 
 def test_forward_command_reaches_speed_within_two_seconds():
@@ -65,15 +67,15 @@ def test_tilt_and_motor_limits_hold_in_aggressive_manoeuvres():
                    noise=False, max_distance=700.0)
     env.reset(seed=0)
     max_tilt = math.radians(env.params.controller.max_tilt_deg)
-    params: QuadrotorParams = env.world.drones[0].params
+    params: QuadrotorParams = env.params.drone
     for action in ([1, 0, 0, 0], [-1, 0, 0, 1], [0, 1, 0, -1], [0, -1, 0, 0]):
         for _ in range(15):
             env.step(np.asarray(action, np.float32))
             rot = env.world.states[0].rot
             tilt = math.acos(max(-1.0, min(1.0, rot[8])))
             assert tilt <= max_tilt + math.radians(8)  # setpoint is limited; transients overshoot a little
-            assert max(env.world.drones[0].rpm) <= params.max_rpm + 1e-6
-            assert min(env.world.drones[0].rpm) >= 0.0
+            assert max(env.world.rpm) <= params.max_rpm + 1e-6
+            assert min(env.world.rpm) >= 0.0
 
 
 def test_wind_pushes_the_drone_downwind_and_the_controller_holds_it():

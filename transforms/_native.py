@@ -29,16 +29,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-__all__ = ["library", "library_for", "status", "switched_off", "window_knn", "gather_max_add_relu", "neighbour_mean_offset"]
+__all__ = ["NativeLibrary", "library", "library_for", "status", "switched_off", "window_knn", "gather_max_add_relu", "neighbour_mean_offset"]
 
 SOURCE = Path(__file__).with_name("_kernels.c")
 # exact float32 arithmetic in the source's order: no fast-math, no fused multiply-adds
 FLAGS = ["-O3", "-std=c99", "-fPIC", "-shared", "-fno-fast-math", "-ffp-contract=off"]
 ENV_SWITCH = "UAV_TORCHRL_NATIVE"
-
-_lock = threading.Lock()
-_state: dict = {"tried": False, "lib": None, "reason": "not built yet"}
-
 
 def _cache_dirs() -> list[Path]:
     if os.environ.get("UAV_TORCHRL_CACHE"):
@@ -48,40 +44,88 @@ def _cache_dirs() -> list[Path]:
     return [base / "uav_torchrl", Path(tempfile.gettempdir()) / f"uav_torchrl-{user}"]
 
 
-def _build() -> Path:
-    """The compiled library's path, compiling it when no cache dir holds this source's build."""
-    compiler = shlex.split(os.environ.get("CC") or "cc")
-    source = SOURCE.read_bytes()
-    # keyed by what decides the code's behaviour (the source, the flags, the CPU family), not by the compiler
-    tag = hashlib.sha256(source + " ".join(FLAGS).encode() + platform.machine().encode()).hexdigest()[:16]
-    name = f"kernels-{tag}.so"
-    errors = []
-    for cache in _cache_dirs():
-        target = cache / name
-        if target.is_file():
-            return target
+class NativeLibrary:
+    """A C source compiled on first use into the cache (see the module docstring) and loaded with ctypes.
+
+    In: the source path, a ``declare(lib)`` that sets the functions' ctypes signatures, and a name for the
+    warning. ``get()`` gives the loaded library, or ``None`` when ``UAV_TORCHRL_NATIVE=0`` is set or the
+    build failed (one ``RuntimeWarning`` then); ``status()`` says which; ``switched_off()`` makes ``get()``
+    return ``None`` inside a block. Also used by ``uav_torchrl.sim.native`` for the flight stack.
+    """
+
+    def __init__(self, source: Path, declare, what: str):
+        self.source, self._declare, self.what = Path(source), declare, what
+        self._lock = threading.Lock()
+        self._state: dict = {"tried": False, "lib": None, "reason": "not built yet"}
+
+    def _build(self) -> Path:
+        """The compiled library's path, compiling it when no cache dir holds this source's build."""
+        compiler = shlex.split(os.environ.get("CC") or "cc")
+        source = self.source.read_bytes()
+        # keyed by what decides the code's behaviour (the source, the flags, the CPU family), not by the compiler
+        tag = hashlib.sha256(source + " ".join(FLAGS).encode() + platform.machine().encode()).hexdigest()[:16]
+        name = f"{self.source.stem.lstrip('_')}-{tag}.so"
+        errors = []
+        for cache in _cache_dirs():
+            target = cache / name
+            if target.is_file():
+                return target
+            try:
+                cache.mkdir(parents=True, exist_ok=True)
+                fd, tmp = tempfile.mkstemp(suffix=".so", dir=cache)
+                os.close(fd)
+            except OSError as exc:
+                errors.append(f"{cache}: {exc}")
+                continue
+            try:
+                done = subprocess.run([*compiler, *FLAGS, str(self.source), "-o", tmp, "-lm"], capture_output=True,
+                                      text=True, timeout=120)
+                if done.returncode != 0:
+                    raise OSError(f"{' '.join(compiler)} failed: {done.stderr.strip()[-500:]}")
+                os.replace(tmp, target)
+                return target
+            finally:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+        raise OSError("no writable cache dir: " + "; ".join(errors))
+
+    def get(self) -> ctypes.CDLL | None:
+        state = self._state
+        if state["tried"]:
+            return state["lib"]
+        with self._lock:
+            if not state["tried"]:
+                if os.environ.get(ENV_SWITCH, "1") == "0":
+                    state["reason"] = f"switched off by {ENV_SWITCH}=0"
+                else:
+                    try:
+                        lib = ctypes.CDLL(str(self._build()))
+                        self._declare(lib)
+                        state["lib"], state["reason"] = lib, "loaded"
+                    except Exception as exc:  # noqa: BLE001 - optional: any failure means the numpy/torch path
+                        state["reason"] = f"build failed: {exc}"
+                        warnings.warn(f"{self.what}: compiled kernels unavailable ({exc}); the numpy/torch path "
+                                      f"runs instead (the same results, more slowly)", RuntimeWarning, stacklevel=3)
+                state["tried"] = True
+        return state["lib"]
+
+    def status(self) -> str:
+        self.get()
+        return self._state["reason"]
+
+    @contextlib.contextmanager
+    def switched_off(self):
+        """Within the block ``get()`` returns ``None`` (for comparisons and benchmarks; not thread-safe)."""
+        self.get()
+        saved = self._state["lib"]
+        self._state["lib"] = None
         try:
-            cache.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(suffix=".so", dir=cache)
-            os.close(fd)
-        except OSError as exc:
-            errors.append(f"{cache}: {exc}")
-            continue
-        try:
-            done = subprocess.run([*compiler, *FLAGS, str(SOURCE), "-o", tmp], capture_output=True, text=True,
-                                  timeout=120)
-            if done.returncode != 0:
-                raise OSError(f"{' '.join(compiler)} failed: {done.stderr.strip()[-500:]}")
-            os.replace(tmp, target)
-            return target
+            yield
         finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    raise OSError("no writable cache dir: " + "; ".join(errors))
+            self._state["lib"] = saved
 
 
-def _load(path: Path) -> ctypes.CDLL:
-    lib = ctypes.CDLL(str(path))
+def _declare(lib: ctypes.CDLL) -> None:
     i64, ptr = ctypes.c_int64, ctypes.c_void_p
     lib.window_knn.argtypes = [ptr, ptr, ptr, i64, i64, i64, i64, i64, ctypes.c_int, ptr]
     lib.window_knn.restype = ctypes.c_int
@@ -89,27 +133,14 @@ def _load(path: Path) -> ctypes.CDLL:
     lib.gather_max_add_relu.restype = None
     lib.neighbour_mean_offset.argtypes = [ptr, ptr, i64, i64, ptr]
     lib.neighbour_mean_offset.restype = None
-    return lib
+
+
+KERNELS = NativeLibrary(SOURCE, _declare, "transforms")
 
 
 def library() -> ctypes.CDLL | None:
     """The loaded kernels, or ``None`` when they are switched off or cannot be built (see :func:`status`)."""
-    if _state["tried"]:
-        return _state["lib"]
-    with _lock:
-        if not _state["tried"]:
-            if os.environ.get(ENV_SWITCH, "1") == "0":
-                _state["reason"] = f"switched off by {ENV_SWITCH}=0"
-            else:
-                try:
-                    _state["lib"], _state["reason"] = _load(_build()), "loaded"
-                except Exception as exc:  # noqa: BLE001 - optional: any failure means the numpy/torch path
-                    _state["reason"] = f"build failed: {exc}"
-                    warnings.warn(f"transforms: compiled kernels unavailable ({exc}); the numpy/torch path runs "
-                                  f"instead (the same results, more slowly)", RuntimeWarning,
-                                  stacklevel=2)
-            _state["tried"] = True
-    return _state["lib"]
+    return KERNELS.get()
 
 
 def library_for(x: torch.Tensor | np.ndarray) -> ctypes.CDLL | None:
@@ -125,21 +156,13 @@ def library_for(x: torch.Tensor | np.ndarray) -> ctypes.CDLL | None:
 
 def status() -> str:
     """Why :func:`library` returns what it does: ``'loaded'``, switched off, or the build error."""
-    library()
-    return _state["reason"]
+    return KERNELS.status()
 
 
-@contextlib.contextmanager
 def switched_off():
     """Within the block every caller takes its numpy/torch path (for comparisons and benchmarks; not
     thread-safe: it switches the kernels off for the whole process)."""
-    library()
-    saved = _state["lib"]
-    _state["lib"] = None
-    try:
-        yield
-    finally:
-        _state["lib"] = saved
+    return KERNELS.switched_off()
 
 
 def window_knn(lib: ctypes.CDLL, p: np.ndarray, order: np.ndarray, valid: np.ndarray, k: int, w: int,

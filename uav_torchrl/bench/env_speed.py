@@ -39,21 +39,24 @@ def env_steps(env: GateRaceEnv, steps: int, seed: int) -> Callable[[], None]:
     return run
 
 
-def raw_floor(env: GateRaceEnv, steps: int) -> Callable[[], None]:
-    """Only PyBullet: ``substeps`` stepSimulation calls and one rayTestBatch of the env's rays per step."""
-    world = env.world
-    lidar, client, substeps = world.lidar, world.client, world.params.substeps
+def raw_floor(world, steps: int) -> Callable[[], None]:
+    """Only PyBullet: ``substeps`` stepSimulation calls and one rayTestBatch of every env's rays per step
+    (chunked as ``RaceWorld.cast`` chunks them), on a ``RaceWorld`` of any number of envs."""
+    from ..sim.world import RAY_BATCH
+
+    client, substeps = world.client, world.params.substeps
+    agents = np.arange(world.num_envs) * world.drones_per_env
+    rot = world.rot[agents].reshape(-1, 3, 3)
+    start = (np.matmul(world._near, rot.transpose(0, 2, 1)) + world.pos[agents][:, None]).reshape(-1, 3)
+    end = (np.matmul(world._far, rot.transpose(0, 2, 1)) + world.pos[agents][:, None]).reshape(-1, 3)
+    threads = 1 if len(start) <= 1024 else 0
 
     def run() -> None:
-        env.reset(seed=0)
-        s = world.states[0]
-        rot = np.asarray(s.rot).reshape(3, 3)
-        start = lidar._near @ rot.T + np.asarray(s.pos)
-        end = lidar._far @ rot.T + np.asarray(s.pos)
         for _ in range(steps):
             for _ in range(substeps):
                 pb.stepSimulation(physicsClientId=client)
-            pb.rayTestBatch(start, end, numThreads=1, physicsClientId=client)
+            for i in range(0, len(start), RAY_BATCH):
+                pb.rayTestBatch(start[i:i + RAY_BATCH], end[i:i + RAY_BATCH], numThreads=threads, physicsClientId=client)
 
     return run
 
@@ -77,7 +80,8 @@ def bench_env(cfg: dict, steps: int, resets: int, repeats: int, seed: int = 0) -
     env = make_gym_env(cfg)
     env.reset(seed=seed)  # builds and caches the rival's flight, so it is not timed
     env_s = median_time(env_steps(env, steps, seed), repeats) / steps
-    floor_s = median_time(raw_floor(env, steps), repeats) / steps
+    env.reset(seed=0)
+    floor_s = median_time(raw_floor(env.world.world, steps), repeats) / steps
     reset_s = median_time(lambda: [env.reset() for _ in range(resets)], repeats) / resets
     rays = env.lidar_params.num_rays
     rival = "replayed" if env.rival_replay else ("live" if env.rival_params.enabled else "off")

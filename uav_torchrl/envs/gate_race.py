@@ -50,12 +50,12 @@ import numpy as np
 from gymnasium import spaces
 
 from ..params import build
-from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams
+from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams, ray_directions, scan_from_hits
 from ..sim.race import RaceProgress, ReplayedProgress
 from ..sim.rival import RivalParams, SplinePilot, baseline_path, rival_start
 from ..sim.rival_flight import record_rival_flight
 from ..sim.track import Track, jitter_track
-from ..sim.world import RaceWorld
+from ..sim.world import RaceWorld, StepResult, WorldSlot
 from .config import EnvParams, TrackSource
 from .observation import state_vector
 from .reward import TERMS, RewardParams, frame_proximity, reward_terms
@@ -68,12 +68,18 @@ class GateRaceEnv(gym.Env):
 
     Arguments are dataclasses or plain mappings of them: ``env`` (``EnvParams``), ``track`` (a name under
     ``conf/track/``, a YAML path, a mapping or a ``Track``), ``lidar`` (``LidarParams``), ``rival``
-    (``RivalParams``) and ``reward`` (``RewardParams``).
+    (``RivalParams``) and ``reward`` (``RewardParams``). ``slot``: an env of a shared ``RaceWorld`` to race
+    in (``GateRaceBatch`` makes them); by default the env builds a world of its own.
+
+    A step is ``begin_step`` (the drones' commands from the action), the world's control period,
+    ``settle_step`` (race bookkeeping, reward) and ``finish_step`` (the LiDAR scan and the observation):
+    ``GateRaceBatch`` runs the world's period and the ray casts once for all its envs.
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, env: Any = None, track: Any = "soccer_easy", lidar: Any = None, rival: Any = None, reward: Any = None):
+    def __init__(self, env: Any = None, track: Any = "soccer_easy", lidar: Any = None, rival: Any = None, reward: Any = None,
+                 slot: WorldSlot | None = None):
         self.params = build(EnvParams, env, "env")
         self.lidar_params = build(LidarParams, lidar, "lidar")
         self.rival_params = build(RivalParams, rival, "rival")
@@ -81,7 +87,15 @@ class GateRaceEnv(gym.Env):
         self.tracks = TrackSource(track, self.params.track_file)
         self.base_track = self.tracks.track(np.random.default_rng(0))
         p = self.params
-        self.world = RaceWorld(p.world, p.drone, p.controller, self.lidar_params, self.base_track, self.rival_params.enabled)
+        if slot is None:
+            self.world = RaceWorld(p.world, p.drone, p.controller, self.lidar_params, self.base_track,
+                                   self.rival_params.enabled).slot(0)
+            self._owns_world = True
+        else:
+            self.world = slot
+            self._owns_world = False
+            slot.set_track(self.base_track)
+        self._dirs32 = ray_directions(self.lidar_params).astype(np.float32)
         self.control_dt = 1.0 / p.world.control_hz
         self.physics_dt = self.world.physics_dt
         n_rays = self.lidar_params.num_rays
@@ -195,11 +209,18 @@ class GateRaceEnv(gym.Env):
         if speed > a.max_speed:
             k = a.max_speed / speed
             vx, vy, vz = vx * k, vy * k, vz * k
-        yaw = self.world.states[0].yaw
+        yaw = self.world.state(0).yaw
         c, s = math.cos(yaw), math.sin(yaw)
         return (c * vx - s * vy, s * vx + c * vy, vz), float(action[3]) * a.max_yaw_rate
 
     def step(self, action):
+        commands, replay = self.begin_step(action)
+        self.settle_step(self.world.step(commands, self.np_random, replay=replay))
+        return self.finish_step()
+
+    def begin_step(self, action) -> tuple[np.ndarray, tuple | None]:
+        """Check the action; return the drones' commands (drones, 4) (world velocity setpoint, yaw rate) and
+        the rival's replay ``(flight, first physics step)`` or ``None``."""
         if self.progress is None:
             raise RuntimeError("GateRaceEnv.step() called before reset()")
         action = np.asarray(action, dtype=np.float32)
@@ -207,18 +228,26 @@ class GateRaceEnv(gym.Env):
             raise ValueError(f"action must have shape (4,), got {action.shape}")
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action must be finite, got {action.tolist()}")
-        action = np.clip(action, -1.0, 1.0)
-        world, rng = self.world, self.np_random
-        commands = [self.command_from_action(action)]
-        rival_active = len(world.drones) > 1 and world.active[1]
+        self._action = np.clip(action, -1.0, 1.0)
+        world = self.world
+        velocity, yaw_rate = self.command_from_action(self._action)
+        commands = np.zeros((world.num_drones, 4))
+        commands[0] = (*velocity, yaw_rate)
+        self._rival_active = world.num_drones > 1 and world.active[1]
         replay = None
-        if len(world.drones) > 1:
-            if rival_active and not self.rival_replay:
-                commands.append(self.pilot.command(world.states[1], self.t))
+        if self._rival_active:
+            if self.rival_replay:
+                replay = (self.rival_flight, self._rival_step)
             else:
-                commands.append(((0.0, 0.0, 0.0), 0.0))
-                replay = (1, self.rival_flight, self._rival_step) if rival_active else None
-        result = world.step(commands, rng, replay=replay)
+                velocity, yaw_rate = self.pilot.command(world.state(1), self.t)
+                commands[1] = (*velocity, yaw_rate)
+        return commands, replay
+
+    def settle_step(self, result: StepResult) -> None:
+        """The race's bookkeeping after the world ran the control period of ``begin_step``: gates, laps,
+        the rival (parked once its flight is over), reward terms, termination. ``finish_step`` then observes."""
+        action, world = self._action, self.world
+        rival_active = self._rival_active
         self._rival_step += result.substeps_run
         t0 = self.t
         self.t += result.substeps_run * self.physics_dt
@@ -235,7 +264,7 @@ class GateRaceEnv(gym.Env):
             if self._rival_done():
                 world.park_drone(1)
 
-        pos = np.asarray(world.states[0].pos)
+        pos = np.asarray(world.state(0).pos)
         crashed = result.contact is not None
         if passed:  # progress towards the gate targeted at the start of the step
             g = self.track.gates[gate_before]
@@ -269,21 +298,30 @@ class GateRaceEnv(gym.Env):
         info["completed"] = self.progress.finished and not crashed and not lost
         if self.progress.laps_done > laps_before:
             info["lap_time_s"] = self.progress.lap_times[-1]
-        obs, info = self._observe(rng, info)
-        return obs, float(sum(terms.values())), terminated, truncated, info
+        self._pending = (float(sum(terms.values())), terminated, truncated, info)
+
+    def finish_step(self, hits: tuple[np.ndarray, np.ndarray] | None = None):
+        """The Gymnasium step's outputs ``(obs, reward, terminated, truncated, info)`` of the settled step.
+
+        ``hits``: this env's LiDAR ray hits (distances, labels) when the caller cast them in one batch with
+        other envs' (``RaceWorld.cast``); cast here otherwise."""
+        reward, terminated, truncated, info = self._pending
+        obs, info = self._observe(self.np_random, info, hits)
+        return obs, reward, terminated, truncated, info
 
     # ---- observation ----------------------------------------------------------------------------
     def _gate_distance(self) -> float:
         g = self.track.gates[self.progress.next_gate]
-        return math.dist(self.world.states[0].pos, (g.x, g.y, g.z))
+        return math.dist(self.world.state(0).pos, (g.x, g.y, g.z))
 
     def upcoming_gates(self) -> list:
         n = len(self.track.gates)
         return [self.track.gates[(self.progress.next_gate + k) % n] for k in range(self.params.observed_gates)]
 
-    def _observe(self, rng: np.random.Generator, info: dict):
-        s = self.world.states[0]
-        scan = self.world.lidar.scan(s.pos, s.rot, rng)
+    def _observe(self, rng: np.random.Generator, info: dict, hits: tuple[np.ndarray, np.ndarray] | None = None):
+        s = self.world.state(0)
+        dist, labels = self.world.cast()[:2] if hits is None else hits
+        scan = scan_from_hits(dist, labels, self._dirs32, self.lidar_params, rng)
         state = state_vector(s, self.last_action, self.upcoming_gates())
         obs = {"lidar": {"points": scan.points, "mask": scan.mask.astype(np.int8)}, "state": state}
         info["truth_points"] = scan.truth_points
@@ -300,12 +338,12 @@ class GateRaceEnv(gym.Env):
             "lost": False,
             "completed": False,
             "sim_time_s": self.t,
-            "position": np.asarray(world.states[0].pos, dtype=np.float64),
+            "position": np.asarray(world.state(0).pos, dtype=np.float64),
             "reward_terms": dict.fromkeys(TERMS, 0.0),
             "reward_sums": dict(self.reward_sums),
         }
         if self.rival_params.enabled:
-            info["rival_position"] = np.asarray(world.states[1].pos, dtype=np.float64)
+            info["rival_position"] = np.asarray(world.state(1).pos, dtype=np.float64)
             info["rival_gates_passed"] = self.rival_progress.gates_passed
             if self.rival_progress.lap_times:
                 info["rival_lap_time_s"] = self.rival_progress.lap_times[0]
@@ -324,4 +362,5 @@ class GateRaceEnv(gym.Env):
         return float(flight.lap_times[0]) if flight.lap_times else math.nan
 
     def close(self) -> None:
-        self.world.close()
+        if self._owns_world:
+            self.world.world.close()

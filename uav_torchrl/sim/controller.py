@@ -10,7 +10,7 @@ output: four motor speed commands (rpm). Loops:
 3. body-rate P loop -> angular acceleration -> torques (with the gyroscopic term);
 4. mixer: inverse of the X-layout allocation matrix, clipped to [0, max rpm].
 
-Pure Python floats on purpose: with 3-vectors, numpy's per-call overhead costs ~4x more than the maths.
+Vectorised over the drones of a world: one set of numpy operations per physics step serves all of them.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .quadrotor import GRAVITY, DroneState, QuadrotorParams
+from .quadrotor import GRAVITY, QuadrotorParams
 
 
 @dataclass
@@ -43,18 +43,20 @@ class ControllerGains:
             raise ValueError(f"controller.max_tilt_deg must be in (0, 89), got {self.max_tilt_deg}")
 
 
-def _wrap(angle: float) -> float:
+def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class CascadedController:
-    """Velocity-tracking controller for one ``Quadrotor`` (see module docstring).
+    """Velocity-tracking controller for ``count`` drones, vectorised over drones (see module docstring).
 
-    ``compute(state, v_des_world, yaw_rate)`` returns a 4-list of rpm commands; ``reset(yaw)`` clears
-    the integrator and sets the yaw setpoint.
+    ``compute(idx, rot, vel, omega, v_des, yaw_rate)``: for the drones ``idx`` (M,), their row-major
+    rotations (M, 9), world velocities and angular velocities (M, 3), world velocity setpoints (M, 3) and
+    yaw-rate setpoints (M,), returns (M, 4) rpm commands. ``reset(index, yaw)`` clears one drone's
+    integrator and sets its yaw setpoint.
     """
 
-    def __init__(self, params: QuadrotorParams, gains: ControllerGains, physics_dt: float):
+    def __init__(self, params: QuadrotorParams, gains: ControllerGains, physics_dt: float, count: int = 1):
         self.params = params
         self.gains = gains
         self.dt = physics_dt
@@ -63,57 +65,56 @@ class CascadedController:
         inv = np.linalg.inv(params.allocation_matrix())
         self._mixer = tuple(tuple(float(v) for v in row) for row in inv)
         jx, jy, jz = (float(j) for j in params.inertia)
-        # plain floats for the 240 Hz loop: attribute lookups on the dataclasses cost more than the maths
         self._k = (
             params.mass, gains.velocity_p, gains.vertical_p, gains.velocity_i * physics_dt, gains.integral_limit,
             params.drag_xy, params.drag_z, 0.1 * params.weight, self._max_thrust, self._max_thrust**2,
             0.5 * gains.attitude_p, 0.5 * gains.yaw_p, gains.max_body_rate,
             jx * gains.rate_p, jy * gains.rate_p, jz * gains.yaw_rate_p, jz - jy, jx - jz, jy - jx,
         )
-        self.reset(0.0)
+        self.yaw_setpoint = np.zeros(count)
+        self.integral = np.zeros((count, 3))
 
-    def reset(self, yaw: float) -> None:
-        self.yaw_setpoint = yaw
-        self.integral = [0.0, 0.0, 0.0]
+    def reset(self, index: int, yaw: float) -> None:
+        self.yaw_setpoint[index] = yaw
+        self.integral[index] = 0.0
 
-    def compute(self, s: DroneState, v_des, yaw_rate_des: float) -> list[float]:
+    def compute(self, idx: np.ndarray, rot: np.ndarray, vel: np.ndarray, omega: np.ndarray, v_des: np.ndarray,
+                yaw_rate_des: np.ndarray) -> np.ndarray:
         m, kv, kvz, ki, lim, dxy, dz, fz_min, f_max, f_max2, katt, kyaw, mr, kx, ky, kz, cx_, cy_, cz_ = self._k
-        dt = self.dt
-        v = s.vel
+        v, r, w = vel.T, rot.T, omega.T  # r[3*i + j] = R[i][j]; body axes are the columns
         # 1. velocity loop -> desired force (world), with drag feed-forward
-        ex, ey, ez = v_des[0] - v[0], v_des[1] - v[1], v_des[2] - v[2]
-        it = self.integral
-        fx = m * (kv * ex + it[0]) + dxy * v[0]
-        fy = m * (kv * ey + it[1]) + dxy * v[1]
-        fz_raw = m * (kvz * ez + it[2] + GRAVITY) + dz * v[2]
-        fz = fz_min if fz_raw < fz_min else (f_max if fz_raw > f_max else fz_raw)
-        horiz = math.hypot(fx, fy)
-        max_horiz = min(fz * self._tan_tilt, math.sqrt(max(f_max2 - fz * fz, 0.0)))
+        ex, ey, ez = (v_des - vel).T
+        it = self.integral[idx]
+        fx = m * (kv * ex + it[:, 0]) + dxy * v[0]
+        fy = m * (kv * ey + it[:, 1]) + dxy * v[1]
+        fz_raw = m * (kvz * ez + it[:, 2] + GRAVITY) + dz * v[2]
+        fz = np.clip(fz_raw, fz_min, f_max)
+        horiz = np.hypot(fx, fy)
+        max_horiz = np.minimum(fz * self._tan_tilt, np.sqrt(np.maximum(f_max2 - fz * fz, 0.0)))
         saturated = horiz > max_horiz
-        if saturated:
-            k = max_horiz / horiz
-            fx, fy = fx * k, fy * k
+        scale = np.where(saturated, max_horiz / np.where(saturated, horiz, 1.0), 1.0)
+        fx, fy = fx * scale, fy * scale
         # conditional integration (anti-windup): no integrating while the thrust vector is at its limits
-        if not saturated:
-            it[0] = min(max(it[0] + ki * ex, -lim), lim)
-            it[1] = min(max(it[1] + ki * ey, -lim), lim)
-        if fz == fz_raw:
-            it[2] = min(max(it[2] + ki * ez, -lim), lim)
-        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        free = ~saturated
+        it[free, 0] = np.clip(it[free, 0] + ki * ex[free], -lim, lim)
+        it[free, 1] = np.clip(it[free, 1] + ki * ey[free], -lim, lim)
+        inside = fz == fz_raw
+        it[inside, 2] = np.clip(it[inside, 2] + ki * ez[inside], -lim, lim)
+        self.integral[idx] = it
+        norm = np.sqrt(fx * fx + fy * fy + fz * fz)
         zx, zy, zz = fx / norm, fy / norm, fz / norm
 
         # 2. desired attitude from thrust direction and yaw setpoint
-        r = s.rot  # row-major: r[3*i + j] = R[i][j]; body axes are the columns
-        yaw = math.atan2(r[3], r[0])
-        setpoint = _wrap(self.yaw_setpoint + yaw_rate_des * dt)
+        yaw = np.arctan2(r[3], r[0])
+        setpoint = _wrap(self.yaw_setpoint[idx] + yaw_rate_des * self.dt)
         lag = _wrap(setpoint - yaw)
-        if abs(lag) > 0.5:  # keep the setpoint within reach (anti-windup)
-            setpoint = _wrap(yaw + math.copysign(0.5, lag))
-        self.yaw_setpoint = setpoint
-        cx, cy = math.cos(setpoint), math.sin(setpoint)
+        far = np.abs(lag) > 0.5  # keep the setpoint within reach (anti-windup)
+        setpoint = np.where(far, _wrap(yaw + np.copysign(0.5, lag)), setpoint)
+        self.yaw_setpoint[idx] = setpoint
+        cx, cy = np.cos(setpoint), np.sin(setpoint)
         # y_d = z_d x c / |.|, x_d = y_d x z_d, with c = (cx, cy, 0)
         yx, yy, yz = -zz * cy, zz * cx, zx * cy - zy * cx
-        n = math.sqrt(yx * yx + yy * yy + yz * yz)
+        n = np.sqrt(yx * yx + yy * yy + yz * yz)
         yx, yy, yz = yx / n, yy / n, yz / n
         xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
 
@@ -124,12 +125,11 @@ class CascadedController:
         m20 = zx * r[0] + zy * r[3] + zz * r[6]
         m10 = yx * r[0] + yy * r[3] + yz * r[6]
         m01 = xx * r[1] + xy * r[4] + xz * r[7]
-        wdx = min(max(-katt * (m21 - m12), -mr), mr)
-        wdy = min(max(-katt * (m02 - m20), -mr), mr)
+        wdx = np.clip(-katt * (m21 - m12), -mr, mr)
+        wdy = np.clip(-katt * (m02 - m20), -mr, mr)
         wdz = -kyaw * (m10 - m01) + yaw_rate_des
 
         # 3. rate loop -> torques (body rates = R^T omega_world), with the gyroscopic term
-        w = s.omega
         wx = r[0] * w[0] + r[3] * w[1] + r[6] * w[2]
         wy = r[1] * w[0] + r[4] * w[1] + r[7] * w[2]
         wz = r[2] * w[0] + r[5] * w[1] + r[8] * w[2]
@@ -138,12 +138,8 @@ class CascadedController:
         tz = kz * (wdz - wz) + cz_ * wx * wy
 
         # collective thrust: project the desired force on the current body z axis
-        thrust = fx * r[2] + fy * r[5] + fz * r[8]
-        thrust = 0.0 if thrust < 0.0 else (f_max if thrust > f_max else thrust)
+        thrust = np.clip(fx * r[2] + fy * r[5] + fz * r[8], 0.0, f_max)
 
         # 4. mixer -> rpm (rpm^2 clipped at 0: propellers do not reverse)
-        out = []
-        for row in self._mixer:
-            w2 = row[0] * thrust + row[1] * tx + row[2] * ty + row[3] * tz
-            out.append(math.sqrt(w2) if w2 > 0.0 else 0.0)
-        return out
+        w2 = np.stack([row[0] * thrust + row[1] * tx + row[2] * ty + row[3] * tz for row in self._mixer], axis=1)
+        return np.sqrt(np.maximum(w2, 0.0))

@@ -1,7 +1,8 @@
-"""Ray-cast LiDAR on PyBullet's ``rayTestBatch`` with a seedable noise model.
+"""Ray-cast LiDAR with a seedable noise model: the pattern, and a scan from its hits.
 
-A scan is a fixed pattern of ``channels x rays_per_channel`` unit directions in the body frame. Rays start
-at ``range_min`` (outside the drone's own body, so no self-hits) and end at ``range_max``. Out:
+``RaceWorld.cast`` traces the pattern of every env's agent with PyBullet's ``rayTestBatch``. A scan is a
+fixed pattern of ``channels x rays_per_channel`` unit directions in the body frame. Rays start at
+``range_min`` (outside the drone's own body, so no self-hits) and end at ``range_max``. Out:
 
 - ``points`` (R, 3) float32 body-frame points with noise, zeros where there is no return;
 - ``mask`` (R,) bool, the ray returned something;
@@ -12,13 +13,10 @@ at ``range_min`` (outside the drone's own body, so no self-hits) and end at ``ra
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from operator import itemgetter
 from typing import NamedTuple
 
 import numpy as np
-import pybullet as pb
 
-_first, _third = itemgetter(0), itemgetter(2)
 LABEL_NONE, LABEL_BACKGROUND, LABEL_GATE, LABEL_DRONE = -1, 0, 1, 2
 
 
@@ -87,48 +85,15 @@ class LidarScan(NamedTuple):
     truth_labels: np.ndarray  # (R,) int64
 
 
-class Lidar:
-    """Casts the scan pattern from a body pose. ``label_of_body`` maps PyBullet body ids to labels."""
-
-    def __init__(self, client: int, params: LidarParams, label_of_body: dict[int, int]):
-        self.client = client
-        self.params = params
-        self.dirs = ray_directions(params)
-        self._near = self.dirs * params.range_min
-        self._far = self.dirs * params.range_max
-        self._dirs32 = self.dirs.astype(np.float32)
-        self.set_labels(label_of_body)
-
-    def set_labels(self, label_of_body: dict[int, int]) -> None:
-        size = max(label_of_body, default=0) + 2
-        table = np.full(size, LABEL_BACKGROUND, dtype=np.int64)
-        table[-1] = LABEL_NONE  # index -1: PyBullet's "no hit" body id
-        for body, label in label_of_body.items():
-            table[body] = label
-        self._label_table = table
-
-    def cast(self, pos, rot_rowmajor) -> tuple[np.ndarray, np.ndarray]:
-        """Hit distances (R,) in metres (``inf`` for misses) and hit body ids (R,) from one pose."""
-        rot = np.asarray(rot_rowmajor).reshape(3, 3)
-        p = np.asarray(pos)
-        start = self._near @ rot.T + p
-        end = self._far @ rot.T + p
-        # numpy arrays go in directly (``tolist`` costs more than the conversion inside PyBullet)
-        hits = pb.rayTestBatch(start, end, numThreads=1, physicsClientId=self.client)
-        body = np.fromiter(map(_first, hits), dtype=np.int64, count=len(hits))
-        frac = np.fromiter(map(_third, hits), dtype=np.float64, count=len(hits))
-        lo, hi = self.params.range_min, self.params.range_max
-        dist = np.where(body >= 0, lo + frac * (hi - lo), np.inf)
-        return dist, body
-
-    def scan(self, pos, rot_rowmajor, rng: np.random.Generator) -> LidarScan:
-        dist, body = self.cast(pos, rot_rowmajor)
-        hit = body >= 0
-        truth_labels = self._label_table[body]  # body -1 (miss) indexes the table's last entry: LABEL_NONE
-        truth_points = self._dirs32 * np.where(hit, dist, 0.0).astype(np.float32)[:, None]
-        noisy, mask = apply_range_noise(dist, self.params, rng)
-        points = self._dirs32 * noisy.astype(np.float32)[:, None]
-        return LidarScan(points, mask, truth_points, truth_labels)
+def scan_from_hits(dist: np.ndarray, labels: np.ndarray, dirs32: np.ndarray, params: LidarParams,
+                   rng: np.random.Generator) -> LidarScan:
+    """One scan from one pose's ray hits (``RaceWorld.cast``: distances, ``inf`` for misses, and labels),
+    with the noise model drawn from ``rng``; ``dirs32`` the float32 ``ray_directions``."""
+    hit = np.isfinite(dist)
+    truth_points = dirs32 * np.where(hit, dist, 0.0).astype(np.float32)[:, None]
+    noisy, mask = apply_range_noise(dist, params, rng)
+    points = dirs32 * noisy.astype(np.float32)[:, None]
+    return LidarScan(points, mask, truth_points, labels)
 
 
 def apply_range_noise(dist: np.ndarray, params: LidarParams, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -1,10 +1,10 @@
-"""A quadrotor rigid body in PyBullet driven by four motor speeds.
+"""Quadrotor rigid bodies in PyBullet driven by four motor speeds each (vectorised over drones).
 
 Physics: each motor i spins at ``rpm_i`` (first-order lag towards its command) and produces a thrust
 ``KF * rpm_i**2`` along body z at its rotor and a reaction torque ``+-KM * rpm_i**2`` about body z.
 The four rotor forces are summed into one body wrench (collective thrust + roll/pitch/yaw torques), which
 is the same rigid-body effect as four point forces at the arms and costs two PyBullet calls instead of
-five. Linear drag acts on the air-relative velocity in the body frame. PyBullet integrates the rest
+five. ``Rotors`` computes that wrench for every drone of a world in one set of numpy operations. Linear drag acts on the air-relative velocity in the body frame. PyBullet integrates the rest
 (gravity, contacts) at the physics rate.
 """
 
@@ -92,91 +92,74 @@ class DroneState(NamedTuple):
         )
 
 
-class Quadrotor:
-    """One drone body in a PyBullet client.
+def create_drone_body(client: int, params: QuadrotorParams, position, rgba=(0.1, 0.1, 0.1, 1)) -> int:
+    """A box body with the drone's mass and inertia, and no PyBullet damping (our drag model is the only
+    one: PyBullet's defaults, 0.04, would bias free fall and hover)."""
+    half = [0.5 * s for s in params.body_size]
+    col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
+    vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=rgba, physicsClientId=client)
+    body = pb.createMultiBody(baseMass=params.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                              basePosition=list(position), physicsClientId=client)
+    pb.changeDynamics(body, -1, localInertiaDiagonal=list(params.inertia), linearDamping=0.0, angularDamping=0.0,
+                      physicsClientId=client)
+    return body
 
-    In: motor speed commands (rpm, 4 values) per physics step. Out: its ``DroneState``. The motor lag
-    state lives here; ``reset`` teleports the body (no URDF reload).
+
+def rotation_matrices(quats: np.ndarray) -> np.ndarray:
+    """(D, 9) row-major body-to-world matrices of (D, 4) quaternions (x, y, z, w), as Bullet computes them."""
+    x, y, z, w = quats.T
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    xs, ys, zs = x * s, y * s, z * s
+    wx, wy, wz = w * xs, w * ys, w * zs
+    xx, xy, xz = x * xs, x * ys, x * zs
+    yy, yz, zz = y * ys, y * zs, z * zs
+    return np.stack([1.0 - (yy + zz), xy - wz, xz + wy,
+                     xy + wz, 1.0 - (xx + zz), yz - wx,
+                     xz - wy, yz + wx, 1.0 - (xx + yy)], axis=1)
+
+
+class Rotors:
+    """The motors of ``count`` identical drones, vectorised over drones.
+
+    In: per physics step, the indices of the drones flown, their motor speed commands (M, 4) rpm, body
+    rotations (M, 9) and velocities (M, 3). Out: each one's world-frame force (rotor thrust + linear drag
+    on the air-relative velocity, body frame) and torque (M, 3). The motor lag state ``rpm`` (count, 4),
+    the air velocity ``wind`` (count, 3) and ``last_thrust`` (count,) live here.
     """
 
-    def __init__(self, client: int, params: QuadrotorParams, physics_dt: float, rgba=(0.1, 0.1, 0.1, 1)):
-        self.client = client
+    def __init__(self, params: QuadrotorParams, physics_dt: float, count: int):
         self.params = params
-        self.physics_dt = physics_dt
-        half = [0.5 * s for s in params.body_size]
-        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
-        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=rgba, physicsClientId=client)
-        self.body_id = pb.createMultiBody(
-            baseMass=params.mass,
-            baseCollisionShapeIndex=col,
-            baseVisualShapeIndex=vis,
-            basePosition=[0, 0, 1],
-            physicsClientId=client,
-        )
-        # Our drag model is the only damping: PyBullet's defaults (0.04) would bias free fall and hover.
-        pb.changeDynamics(
-            self.body_id,
-            -1,
-            localInertiaDiagonal=list(params.inertia),
-            linearDamping=0.0,
-            angularDamping=0.0,
-            physicsClientId=client,
-        )
-        self._alloc = params.allocation_matrix()
-        self._alloc_rows = tuple(tuple(float(v) for v in row) for row in self._alloc)
-        self._motor_alpha = 1.0 - math.exp(-physics_dt / params.motor_time_constant)
+        rows = params.allocation_matrix()
+        self._kf = float(rows[0][0])
+        self._rows = [tuple(float(v) for v in row) for row in rows[1:]]
+        self._alpha = 1.0 - math.exp(-physics_dt / params.motor_time_constant)
         self._max_rpm = params.max_rpm
-        self.rpm = [0.0, 0.0, 0.0, 0.0]
-        self.wind = (0.0, 0.0, 0.0)
-        self.last_thrust = 0.0
+        self.rpm = np.zeros((count, 4))
+        self.wind = np.zeros((count, 3))
+        self.last_thrust = np.zeros(count)
 
-    def reset(self, pos, yaw: float, vel=(0.0, 0.0, 0.0), spinning: bool = False) -> None:
-        quat = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
-        pb.resetBasePositionAndOrientation(self.body_id, list(pos), quat, physicsClientId=self.client)
-        pb.resetBaseVelocity(self.body_id, list(vel), [0.0, 0.0, 0.0], physicsClientId=self.client)
-        self.rpm = [self.params.hover_rpm if spinning else 0.0] * 4
-        self.last_thrust = self.params.weight if spinning else 0.0
+    def reset(self, index: int, spinning: bool) -> None:
+        self.rpm[index] = self.params.hover_rpm if spinning else 0.0
+        self.last_thrust[index] = self.params.weight if spinning else 0.0
 
-    def read_state(self) -> DroneState:
-        c = self.client
-        pos, quat = pb.getBasePositionAndOrientation(self.body_id, physicsClientId=c)
-        vel, omega = pb.getBaseVelocity(self.body_id, physicsClientId=c)
-        return DroneState(pos, quat, pb.getMatrixFromQuaternion(quat), vel, omega)
-
-    def apply_motor_commands(self, rpm_cmd, state: DroneState) -> None:
-        """Advance the motor lag by one physics step and apply the resulting wrench and drag."""
-        a, top = self._motor_alpha, self._max_rpm
-        rpm = self.rpm
-        for i in range(4):
-            cmd = min(max(rpm_cmd[i], 0.0), top)
-            rpm[i] += a * (cmd - rpm[i])
-        w2 = [r * r for r in rpm]
-        rows = self._alloc_rows
-        thrust = rows[0][0] * (w2[0] + w2[1] + w2[2] + w2[3])
-        tx = rows[1][0] * w2[0] + rows[1][1] * w2[1] + rows[1][2] * w2[2] + rows[1][3] * w2[3]
-        ty = rows[2][0] * w2[0] + rows[2][1] * w2[1] + rows[2][2] * w2[2] + rows[2][3] * w2[3]
-        tz = rows[3][0] * w2[0] + rows[3][1] * w2[1] + rows[3][2] * w2[2] + rows[3][3] * w2[3]
-        self.last_thrust = thrust
-
-        r = state.rot
-        v, wind = state.vel, self.wind
-        ax, ay, az = v[0] - wind[0], v[1] - wind[1], v[2] - wind[2]
+    def wrench(self, idx: np.ndarray, rpm_cmd: np.ndarray, rot: np.ndarray, vel: np.ndarray):
+        rpm = self.rpm[idx]
+        rpm += self._alpha * (np.clip(rpm_cmd, 0.0, self._max_rpm) - rpm)
+        self.rpm[idx] = rpm
+        w0, w1, w2, w3 = (rpm * rpm).T
+        thrust = self._kf * (w0 + w1 + w2 + w3)
+        tx, ty, tz = (r[0] * w0 + r[1] * w1 + r[2] * w2 + r[3] * w3 for r in self._rows)
+        self.last_thrust[idx] = thrust
+        r = rot.T
+        air = (vel - self.wind[idx]).T
         # air velocity in the body frame, then body-frame drag + thrust, rotated back to the world
-        bx = r[0] * ax + r[3] * ay + r[6] * az
-        by = r[1] * ax + r[4] * ay + r[7] * az
-        bz = r[2] * ax + r[5] * ay + r[8] * az
-        fx, fy, fz = -self.params.drag_xy * bx, -self.params.drag_xy * by, thrust - self.params.drag_z * bz
-        force = (
-            r[0] * fx + r[1] * fy + r[2] * fz,
-            r[3] * fx + r[4] * fy + r[5] * fz,
-            r[6] * fx + r[7] * fy + r[8] * fz,
-        )
-        torque = (
-            r[0] * tx + r[1] * ty + r[2] * tz,
-            r[3] * tx + r[4] * ty + r[5] * tz,
-            r[6] * tx + r[7] * ty + r[8] * tz,
-        )
-        c = self.client
-        # WORLD_FRAME for both: PyBullet's LINK_FRAME torque on a base link is applied in the world frame.
-        pb.applyExternalForce(self.body_id, -1, force, state.pos, pb.WORLD_FRAME, physicsClientId=c)
-        pb.applyExternalTorque(self.body_id, -1, torque, pb.WORLD_FRAME, physicsClientId=c)
+        bx = r[0] * air[0] + r[3] * air[1] + r[6] * air[2]
+        by = r[1] * air[0] + r[4] * air[1] + r[7] * air[2]
+        bz = r[2] * air[0] + r[5] * air[1] + r[8] * air[2]
+        p = self.params
+        fx, fy, fz = -p.drag_xy * bx, -p.drag_xy * by, thrust - p.drag_z * bz
+        force = np.stack([r[0] * fx + r[1] * fy + r[2] * fz, r[3] * fx + r[4] * fy + r[5] * fz,
+                          r[6] * fx + r[7] * fy + r[8] * fz], axis=1)
+        torque = np.stack([r[0] * tx + r[1] * ty + r[2] * tz, r[3] * tx + r[4] * ty + r[5] * tz,
+                           r[6] * tx + r[7] * ty + r[8] * tz], axis=1)
+        return force, torque

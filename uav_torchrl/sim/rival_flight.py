@@ -63,18 +63,19 @@ def record_rival_flight(
     key = (track, repr(world), repr(drone), repr(gains), repr(rival))
     if key in _CACHE:
         return _CACHE[key]
-    private = RaceWorld(world, drone, gains, LidarParams(channels=1, rays_per_channel=1), track, with_rival=False)
+    world_of_one = RaceWorld(world, drone, gains, LidarParams(channels=1, rays_per_channel=1), track, with_rival=False)
+    private = world_of_one.slot(0)
     try:
         start, yaw = rival_start(track, rival.start_offset)
         pilot = SplinePilot(baseline_path(track, start, yaw, rival.laps, rival), rival)
         private.reset_drone(0, start, yaw, spinning=start[2] > 0.3)
         progress = RaceProgress(track, rival.laps, private.physics_dt)
-        states = [private.states[0]]
+        states = [private.state(0)]
         t, dt = 0.0, 1.0 / world.control_hz
         crashed = False
         while t < pilot.done_time and not progress.finished:
-            cmd = pilot.command(private.states[0], t)
-            result = private.step([cmd], record=states)
+            velocity, yaw_rate = pilot.command(private.state(0), t)
+            result = private.step([(*velocity, yaw_rate)], record=states)
             progress.update(result.agent_positions, t)
             t += result.substeps_run * private.physics_dt
             if result.contact is not None:
@@ -90,7 +91,7 @@ def record_rival_flight(
             crashed=crashed,
         )
     finally:
-        private.close()
+        world_of_one.close()
     if len(_CACHE) >= 8:
         _CACHE.pop(next(iter(_CACHE)))
     _CACHE[key] = flight

@@ -1,24 +1,41 @@
-"""The PyBullet race world: ground, gates, the agent's drone and an optional rival, stepped together.
+"""The PyBullet race world: N copies of the race (ground, gates, the agent's drone, an optional rival) in
+one physics client, stepped together.
 
-Built once; ``set_track`` moves (or, for a new gate size, rebuilds) the gate bodies and ``reset_drone``
-teleports drones, so a reset never reloads anything. ``step`` runs one control period: for each physics
-substep every drone's controller turns its velocity command into motor speeds, then PyBullet steps and
-the agent's contacts are checked.
+Each copy ("env") lives in its own cell of a grid ``ENV_SPACING`` metres apart, farther than any drone
+flies from its field plus the LiDAR's range, so nothing reaches across: no contact, no ray. All copies
+share the ground plane. ``step`` runs one control period for every env at once: for each physics substep
+the controllers and motors of all flown drones are evaluated in one set of numpy operations
+(``CascadedController``, ``Rotors``), each drone gets its wrench (two PyBullet calls), then one
+``stepSimulation`` advances them all. ``cast`` traces every agent's LiDAR pattern in one ``rayTestBatch``
+(chunked at PyBullet's batch limit). Positions handed out are local to each env's cell, so env ``e`` of a
+batch sees the same numbers as a world of one env (to float rounding).
+
+Built once; ``set_track`` moves (or, for other gate sizes, rebuilds) an env's gate bodies and
+``reset_drone`` teleports drones, so a reset never reloads anything. ``slot(e)`` is the per-env view that
+the race logic (``envs/gate_race.py``) uses.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import itemgetter
 from typing import NamedTuple
 
 import numpy as np
 import pybullet as pb
 
 from .controller import CascadedController, ControllerGains
-from .lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, Lidar, LidarParams
-from .quadrotor import DroneState, Quadrotor, QuadrotorParams
+from .native import FLIGHT, FlightKernel
+from .lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LABEL_NONE, LidarParams, ray_directions
+from .quadrotor import DroneState, QuadrotorParams, Rotors, create_drone_body, rotation_matrices
 from .track import Track
+
+_first, _third = itemgetter(0), itemgetter(2)  # a ray hit's body id and hit fraction
+ENV_SPACING = 1000.0  # m between env cells: > 2 x (field + max_distance + LiDAR range) for any track here
+GRID_COLUMNS = 16
+RAY_BATCH = pb.MAX_RAY_INTERSECTION_BATCH_SIZE - 1  # one fewer: a full batch was reported to drop a ray
+PARK_LOCAL = (300.0, 300.0, 5.0)  # where a drone that left the race waits, inside its own cell
 
 
 @dataclass
@@ -55,7 +72,8 @@ class WorldParams:
 
 
 class StepResult(NamedTuple):
-    """Positions at every physics substep boundary ((K+1, 3) per drone) and the agent's first contact."""
+    """One env's control period: positions at every physics substep boundary ((K+1, 3) per drone, local
+    frame) and the agent's first contact."""
 
     agent_positions: np.ndarray
     rival_positions: np.ndarray | None
@@ -64,231 +82,456 @@ class StepResult(NamedTuple):
 
 
 class RaceWorld:
-    """PyBullet DIRECT world with gates, ground, the agent drone (index 0) and an optional rival (index 1)."""
+    """PyBullet DIRECT world of ``num_envs`` races; per env the agent (drone 0) and optionally a rival (1).
 
-    def __init__(
-        self,
-        params: WorldParams,
-        drone: QuadrotorParams,
-        gains: ControllerGains,
-        lidar: LidarParams,
-        track: Track,
-        with_rival: bool,
-    ):
-        self.params = params
-        self.client = pb.connect(pb.DIRECT)
-        c = self.client
+    Drone ``k`` of env ``e`` has the global index ``e * drones_per_env + k`` in the state arrays ``pos``
+    (world frame), ``quat``, ``rot`` (row-major), ``vel`` and ``omega`` (world frame), all (D, ...).
+    """
+
+    def __init__(self, params: WorldParams, drone: QuadrotorParams, gains: ControllerGains, lidar: LidarParams,
+                 tracks: Track | list[Track], with_rival: bool, num_envs: int = 1):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        tracks = [tracks] * num_envs if isinstance(tracks, Track) else list(tracks)
+        if len(tracks) != num_envs:
+            raise ValueError(f"need one track per env: got {len(tracks)} tracks for num_envs={num_envs}")
+        self.params, self.drone_params, self.lidar_params = params, drone, lidar
+        self.num_envs = num_envs
+        self.drones_per_env = 2 if with_rival else 1
+        self.client = c = pb.connect(pb.DIRECT)
         self.physics_dt = 1.0 / params.physics_hz
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
         pb.setTimeStep(self.physics_dt, physicsClientId=c)
         pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=c)
-        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
-        self.ground_id = pb.createMultiBody(0, plane, physicsClientId=c)
-        self.drones = [Quadrotor(c, drone, self.physics_dt, rgba=(0.9, 0.2, 0.1, 1))]
-        if with_rival:
-            self.drones.append(Quadrotor(c, drone, self.physics_dt, rgba=(0.1, 0.3, 0.9, 1)))
-        self.controllers = [CascadedController(drone, gains, self.physics_dt) for _ in self.drones]
-        self.gate_ids: list[int] = []
-        self._gate_shape_size: float | None = None
-        self.track: Track | None = None
-        self.lidar = Lidar(c, lidar, {})
-        self.set_track(track)
-        self.states: list[DroneState] = [d.read_state() for d in self.drones]
-        self.active = [True] * len(self.drones)
-        self.airborne = False
-        self._spawn_z = 0.0
-        self._gust = np.zeros((len(self.drones), 3))
+        self.ground_id = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c),
+                                            physicsClientId=c)
+        cell = np.arange(num_envs)
+        self.origins = np.stack([ENV_SPACING * (cell % GRID_COLUMNS), ENV_SPACING * (cell // GRID_COLUMNS),
+                                 np.zeros(num_envs)], axis=1)
+        count = num_envs * self.drones_per_env
+        colours = [(0.9, 0.2, 0.1, 1), (0.1, 0.3, 0.9, 1)]
+        self.body_ids = [create_drone_body(c, drone, self.origins[d // self.drones_per_env] + (0, 0, 1),
+                                           colours[d % self.drones_per_env]) for d in range(count)]
+        self.env_of = np.arange(count) // self.drones_per_env
+        self.rotors = Rotors(drone, self.physics_dt, count)
+        self.controller = CascadedController(drone, gains, self.physics_dt, count)
+        self.pos = self.origins[self.env_of] + (0.0, 0.0, 1.0)
+        self.quat = np.tile([0.0, 0.0, 0.0, 1.0], (count, 1))
+        self.rot = rotation_matrices(self.quat)
+        self.vel = np.zeros((count, 3))
+        self.omega = np.zeros((count, 3))
+        self.active = np.ones(count, bool)
+        lib = FLIGHT.get()  # None: the numpy path (no compiler, or UAV_TORCHRL_NATIVE=0)
+        self._kernel = lib and FlightKernel(lib, self.controller, self.rotors, self.rot, self.vel, self.omega, self.quat)
+        self.airborne = np.zeros(num_envs, bool)
+        self.spawn_z = np.zeros(num_envs)
+        self.gust = np.zeros((count, 3))
+        self.gate_ids: list[list[int]] = [[] for _ in range(num_envs)]
+        self._gate_shape_size: list[float | None] = [None] * num_envs
+        self._gate_shapes: dict[float, int] = {}
+        self.tracks: list[Track | None] = [None] * num_envs
+        self._gate_centres = np.full((num_envs, 1, 3), np.inf)  # padded with inf for tracks of fewer gates
+        self._gate_radius = np.zeros(num_envs)
+        self._dirs = ray_directions(lidar)
+        self._near, self._far = self._dirs * lidar.range_min, self._dirs * lidar.range_max
+        self._dirs32 = self._dirs.astype(np.float32)
+        self._labels = np.zeros(1, np.int64)
+        for e, track in enumerate(tracks):
+            self.set_track(e, track)
 
     # ---- construction -------------------------------------------------------------------------
     def _gate_shape(self, size: float) -> int:
-        p, c = self.params, self.client
-        w, d = p.gate_bar_width, p.gate_depth
-        outer = size + 2 * w
-        half_extents = [[d / 2, outer / 2, w / 2]] * 2 + [[d / 2, w / 2, size / 2]] * 2
-        offsets = [[0, 0, (size + w) / 2], [0, 0, -(size + w) / 2], [0, (size + w) / 2, 0], [0, -(size + w) / 2, 0]]
-        return pb.createCollisionShapeArray(
-            [pb.GEOM_BOX] * 4, halfExtents=half_extents, collisionFramePositions=offsets, physicsClientId=c
-        )
+        if size not in self._gate_shapes:
+            p = self.params
+            w, d = p.gate_bar_width, p.gate_depth
+            outer = size + 2 * w
+            half_extents = [[d / 2, outer / 2, w / 2]] * 2 + [[d / 2, w / 2, size / 2]] * 2
+            offsets = [[0, 0, (size + w) / 2], [0, 0, -(size + w) / 2], [0, (size + w) / 2, 0], [0, -(size + w) / 2, 0]]
+            self._gate_shapes[size] = pb.createCollisionShapeArray(
+                [pb.GEOM_BOX] * 4, halfExtents=half_extents, collisionFramePositions=offsets, physicsClientId=self.client
+            )
+        return self._gate_shapes[size]
 
-    def set_track(self, track: Track) -> None:
-        """Place the track's gates: bodies are moved when the count and sizes match, else rebuilt."""
+    def set_track(self, e: int, track: Track) -> None:
+        """Place env ``e``'s gates: bodies are moved when the count and sizes match, else rebuilt."""
         c = self.client
         sizes = {g.size for g in track.gates}
-        reuse = len(self.gate_ids) == len(track.gates) and sizes == {self._gate_shape_size}
+        reuse = len(self.gate_ids[e]) == len(track.gates) and sizes == {self._gate_shape_size[e]}
         if not reuse:
-            for gid in self.gate_ids:
+            for gid in self.gate_ids[e]:
                 pb.removeBody(gid, physicsClientId=c)
-            shapes = {s: self._gate_shape(s) for s in sizes}
-            self.gate_ids = [pb.createMultiBody(0, shapes[g.size], physicsClientId=c) for g in track.gates]
-            self._gate_shape_size = next(iter(sizes)) if len(sizes) == 1 else None
-        for gid, g in zip(self.gate_ids, track.gates):
+            self.gate_ids[e] = [pb.createMultiBody(0, self._gate_shape(g.size), physicsClientId=c) for g in track.gates]
+            self._gate_shape_size[e] = next(iter(sizes)) if len(sizes) == 1 else None
+            self._relabel()
+        ox, oy, oz = self.origins[e]
+        for gid, g in zip(self.gate_ids[e], track.gates):
             quat = pb.getQuaternionFromEuler([0, 0, math.radians(g.yaw_deg)])
-            pb.resetBasePositionAndOrientation(gid, [g.x, g.y, g.z], quat, physicsClientId=c)
-        self.track = track
-        self._gate_centres = track.centres
+            pb.resetBasePositionAndOrientation(gid, [g.x + ox, g.y + oy, g.z + oz], quat, physicsClientId=c)
+        self.tracks[e] = track
+        centres = track.centres
+        if centres.shape[0] > self._gate_centres.shape[1]:
+            pad = np.full((self.num_envs, centres.shape[0] - self._gate_centres.shape[1], 3), np.inf)
+            self._gate_centres = np.concatenate([self._gate_centres, pad], axis=1)
+        self._gate_centres[e] = np.inf
+        self._gate_centres[e, : centres.shape[0]] = centres
         w = self.params.gate_bar_width
-        self._gate_radius = max(math.hypot(g.size / 2 + w, g.size / 2 + w) for g in track.gates) + self.params.gate_depth
-        labels = {self.ground_id: LABEL_BACKGROUND}
-        labels.update({gid: LABEL_GATE for gid in self.gate_ids})
-        labels.update({d.body_id: LABEL_DRONE for d in self.drones})
-        self.lidar.set_labels(labels)
-        self._label_of_body = labels
+        self._gate_radius[e] = max(math.hypot(g.size / 2 + w, g.size / 2 + w) for g in track.gates) + self.params.gate_depth
 
-    # ---- episode ------------------------------------------------------------------------------
-    def reset_drone(self, index: int, pos, yaw: float, spinning: bool) -> None:
-        self.drones[index].reset(pos, yaw, spinning=spinning)
-        self.controllers[index].reset(yaw)
-        self.states[index] = self.drones[index].read_state()
-        self.active[index] = True
-        if index == 0:
-            self._spawn_z = float(pos[2])
-            self.airborne = spinning
+    def _relabel(self) -> None:
+        """The LiDAR's body id -> label table (index -1, PyBullet's "no hit", gives LABEL_NONE)."""
+        gates = [gid for ids in self.gate_ids for gid in ids]
+        table = np.full(max([self.ground_id, *self.body_ids, *gates]) + 2, LABEL_BACKGROUND, np.int64)
+        table[gates] = LABEL_GATE
+        table[self.body_ids] = LABEL_DRONE
+        table[-1] = LABEL_NONE
+        self._labels = table
+        self._gate_set = set(gates)
 
-    def park_drone(self, index: int) -> None:
-        """Take a drone out of the race: moved far outside the field and no longer simulated."""
-        far = (1000.0 + 10.0 * index, 1000.0, 5.0)
-        self.drones[index].reset(far, 0.0)
-        pb.changeDynamics(self.drones[index].body_id, -1, mass=0.0, physicsClientId=self.client)
-        self.states[index] = self.drones[index].read_state()
-        self.active[index] = False
+    def label_of(self, body: int) -> int:
+        return int(self._labels[body]) if 0 <= body < len(self._labels) - 1 else LABEL_BACKGROUND
 
-    def unpark_all(self) -> None:
-        for i, d in enumerate(self.drones):
-            if not self.active[i]:
-                pb.changeDynamics(d.body_id, -1, mass=d.params.mass, physicsClientId=self.client)
-                pb.changeDynamics(d.body_id, -1, localInertiaDiagonal=list(d.params.inertia), physicsClientId=self.client)
-                self.active[i] = True
+    def slot(self, e: int) -> WorldSlot:
+        return WorldSlot(self, e)
 
-    def reset_wind(self, rng: np.random.Generator) -> None:
+    # ---- drones -------------------------------------------------------------------------------
+    def drone_state(self, d: int) -> DroneState:
+        """Drone ``d``'s state in its env's local frame."""
+        pos = self.pos[d] - self.origins[self.env_of[d]]
+        return DroneState(tuple(pos.tolist()), tuple(self.quat[d].tolist()), tuple(self.rot[d].tolist()),
+                          tuple(self.vel[d].tolist()), tuple(self.omega[d].tolist()))
+
+    def _place(self, d: int, pos_world, quat, vel, omega) -> None:
+        pb.resetBasePositionAndOrientation(self.body_ids[d], list(pos_world), list(quat), physicsClientId=self.client)
+        pb.resetBaseVelocity(self.body_ids[d], list(vel), list(omega), physicsClientId=self.client)
+        self.pos[d], self.quat[d], self.vel[d], self.omega[d] = pos_world, quat, vel, omega
+        self.rot[d] = rotation_matrices(self.quat[d : d + 1])[0]
+
+    def reset_drone(self, e: int, k: int, pos, yaw: float, spinning: bool) -> None:
+        d = e * self.drones_per_env + k
+        quat = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
+        self._place(d, np.asarray(pos, float) + self.origins[e], quat, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self.rotors.reset(d, spinning)
+        self.controller.reset(d, yaw)
+        self.active[d] = True
+        if k == 0:
+            self.spawn_z[e] = float(pos[2])
+            self.airborne[e] = spinning
+
+    def park_drone(self, e: int, k: int) -> None:
+        """Take a drone out of the race: moved far outside the field, inside its own cell, and made static."""
+        d = e * self.drones_per_env + k
+        far = np.asarray(PARK_LOCAL) + (10.0 * k, 0.0, 0.0) + self.origins[e]
+        self._place(d, far, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self.rotors.reset(d, False)
+        pb.changeDynamics(self.body_ids[d], -1, mass=0.0, physicsClientId=self.client)
+        self.active[d] = False
+
+    def unpark_all(self, e: int) -> None:
+        p = self.drone_params
+        for d in range(e * self.drones_per_env, (e + 1) * self.drones_per_env):
+            if not self.active[d]:
+                pb.changeDynamics(self.body_ids[d], -1, mass=p.mass, physicsClientId=self.client)
+                pb.changeDynamics(self.body_ids[d], -1, localInertiaDiagonal=list(p.inertia), physicsClientId=self.client)
+                self.active[d] = True
+
+    # ---- wind ---------------------------------------------------------------------------------
+    def _drones(self, e: int) -> slice:
+        return slice(e * self.drones_per_env, (e + 1) * self.drones_per_env)
+
+    def reset_wind(self, e: int, rng: np.random.Generator) -> None:
+        wind, drones = self.params.wind, self._drones(e)
+        self.gust[drones] = rng.normal(0.0, wind.gust_sigma, (self.drones_per_env, 3)) if wind.enabled else 0.0
+        self._apply_wind(drones)
+
+    def _apply_wind(self, drones: slice) -> None:
         wind = self.params.wind
-        self._gust = rng.normal(0.0, wind.gust_sigma, self._gust.shape) if wind.enabled else np.zeros_like(self._gust)
-        self._apply_wind()
+        self.rotors.wind[drones] = (np.asarray(wind.steady, float) + self.gust[drones]) if wind.enabled else 0.0
 
-    def _apply_wind(self) -> None:
-        wind = self.params.wind
-        for i, d in enumerate(self.drones):
-            d.wind = tuple(float(v) for v in np.asarray(wind.steady) + self._gust[i]) if wind.enabled else (0.0, 0.0, 0.0)
-
-    def _advance_gusts(self, rng: np.random.Generator, dt: float) -> None:
+    def _advance_gusts(self, e: int, rng: np.random.Generator, dt: float) -> None:
         wind = self.params.wind
         if not wind.enabled or wind.gust_sigma <= 0:
             return
-        a = math.exp(-dt / wind.gust_time_constant)
-        self._gust = a * self._gust + wind.gust_sigma * math.sqrt(1 - a * a) * rng.standard_normal(self._gust.shape)
-        self._apply_wind()
+        a, drones = math.exp(-dt / wind.gust_time_constant), self._drones(e)
+        self.gust[drones] = a * self.gust[drones] + wind.gust_sigma * math.sqrt(1 - a * a) * rng.standard_normal(
+            (self.drones_per_env, 3))
+        self._apply_wind(drones)
 
     # ---- stepping -----------------------------------------------------------------------------
-    def _agent_contact(self) -> int | None:
-        agent = self.drones[0].body_id
-        for contact in pb.getContactPoints(bodyA=agent, physicsClientId=self.client):
-            label = self._label_of_body.get(contact[2], LABEL_BACKGROUND)
-            if contact[2] == self.ground_id and not self.airborne:
-                continue
-            return label
-        return None
+    def _may_touch(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per env of ``envs``: can its agent touch anything / its rival within one control period?
 
-    def _may_touch(self) -> tuple[bool, bool]:
-        """Can the agent touch anything / the rival within one control period?
-
-        Contact queries are skipped when it cannot touch anything, and a replayed rival that it cannot
-        reach is placed once per period (for the LiDAR) instead of at every substep. Conservative: the
-        agent's reach is its speed plus full-thrust acceleration over the period plus its body radius,
-        and each obstacle's bounding sphere is tested (the rival's with its own reach).
+        Contact queries are skipped where the agent cannot touch anything, and a replayed rival that it
+        cannot reach is placed once per period (for the LiDAR) instead of at every substep. Conservative: the
+        agent's reach is its speed plus full-thrust acceleration over the period plus its body radius, and
+        each obstacle's bounding sphere is tested (the rival's with its own reach).
         """
         dt = 1.0 / self.params.control_hz
-        agent = self.states[0]
-        p = self.drones[0].params
-        pos = np.asarray(agent.pos)
+        p = self.drone_params
+        agents = envs * self.drones_per_env
 
-        def reach(state) -> float:
-            speed = math.sqrt(sum(v * v for v in state.vel))
-            return speed * dt + 0.5 * p.thrust_to_weight * 9.81 * dt * dt + p.collision_radius + 0.05
+        def reach(d):
+            return np.linalg.norm(self.vel[d], axis=1) * dt + 0.5 * p.thrust_to_weight * 9.81 * dt * dt + p.collision_radius + 0.05
 
-        r = reach(agent)
-        rival = any(
-            self.active[i] and math.dist(agent.pos, self.states[i].pos) < r + reach(self.states[i])
-            for i in range(1, len(self.drones))
-        )
-        if rival or (self.airborne and pos[2] - r < 0.0):
-            return True, rival
-        return float(np.min(np.linalg.norm(self._gate_centres - pos, axis=1))) < r + self._gate_radius, False
+        r = reach(agents)
+        pos = self.pos[agents] - self.origins[envs]
+        rival = np.zeros(len(envs), bool)
+        if self.drones_per_env > 1:
+            rivals = agents + 1
+            rival = self.active[rivals] & (np.linalg.norm(self.pos[agents] - self.pos[rivals], axis=1) < r + reach(rivals))
+        ground = self.airborne[envs] & (pos[:, 2] - r < 0.0)
+        gates = np.min(np.linalg.norm(self._gate_centres[envs] - pos[:, None], axis=2), axis=1) < r + self._gate_radius[envs]
+        return rival | ground | gates, rival
 
-    def step(self, commands, rng: np.random.Generator | None = None, replay=None, record: list | None = None) -> StepResult:
-        """Run one control period.
+    def _agent_contact(self, e: int) -> int | None:
+        for contact in pb.getContactPoints(bodyA=self.body_ids[e * self.drones_per_env], physicsClientId=self.client):
+            if contact[2] == self.ground_id and not self.airborne[e]:
+                continue
+            return self.label_of(contact[2])
+        return None
 
-        ``commands[i] = (v_des_world (3,), yaw_rate)`` for each simulated drone. ``replay = (i, flight,
-        first)`` moves drone ``i`` along a recorded ``RivalFlight`` from physics step ``first`` instead of
-        simulating it. ``record`` (a list) receives the agent's ``DroneState`` after every substep.
+    def _read(self, idx: np.ndarray, bodies: list[int], bound: tuple | None = None) -> None:
+        """Refresh the state arrays of drones ``idx`` (PyBullet bodies ``bodies``; ``bound``: the flight
+        kernel's binding of them, if any) from PyBullet, in one (M, 13) conversion."""
+        if not bodies:
+            return
+        c, pose, velocity = self.client, pb.getBasePositionAndOrientation, pb.getBaseVelocity
+        rows = []
+        for b in bodies:
+            p, q = pose(b, physicsClientId=c)
+            v, w = velocity(b, physicsClientId=c)
+            rows.append(p + q + v + w)
+        state = np.array(rows)
+        self.pos[idx], self.quat[idx], self.vel[idx], self.omega[idx] = state[:, :3], state[:, 3:7], state[:, 7:10], state[:, 10:]
+        if bound is not None:
+            self._kernel.rotations(bound)
+        else:
+            self.rot[idx] = rotation_matrices(self.quat[idx])
+
+    def _body_state(self, d: int) -> tuple:
+        """Drone ``d``'s body as PyBullet has it now: world position, quaternion, velocity, angular velocity."""
+        pos, quat = pb.getBasePositionAndOrientation(self.body_ids[d], physicsClientId=self.client)
+        vel, omega = pb.getBaseVelocity(self.body_ids[d], physicsClientId=self.client)
+        return pos, quat, vel, omega
+
+    def step(self, commands: np.ndarray, envs=None, rngs=None, replays=None, record: list | None = None) -> list[StepResult]:
+        """Run one control period of the envs ``envs`` (default: all; the others stand still).
+
+        ``commands`` (len(envs), drones_per_env, 4): per drone the world velocity setpoint (3) and yaw
+        rate. ``rngs[j]`` advances env ``envs[j]``'s gusts (``None``: no gust step). ``replays[j] = (flight,
+        first)`` moves that env's rival along a recorded ``RivalFlight`` from physics step ``first`` instead of
+        flying it (``None``: flown, or parked). ``record`` (a list, one env only) receives the agent's
+        ``DroneState`` after every substep. Returns one ``StepResult`` per env of ``envs``.
         """
-        k_sub = self.params.substeps
-        n = len(self.drones)
-        if rng is not None:
-            self._advance_gusts(rng, 1.0 / self.params.control_hz)
-        replayed = replay[0] if replay is not None and self.active[replay[0]] else -1
-        simulated = [i for i in range(n) if self.active[i] and i != replayed]
-        states = self.states
-        paths = {i: [states[i].pos] for i in simulated}  # positions after each substep
-        # bound methods looked up once: this loop runs at 240 Hz
-        loops = [(i, self.controllers[i].compute, self.drones[i].apply_motor_commands, self.drones[i].read_state,
-                  commands[i][0], commands[i][1]) for i in simulated]
-        contact = None
-        run = 0
-        c = self.client
-        step_simulation = pb.stepSimulation
-        check_contacts, rival_near = self._may_touch()
-        takeoff_z = self._spawn_z + self.params.takeoff_height
+        envs = np.arange(self.num_envs) if envs is None else np.asarray(envs, dtype=np.int64)
+        n, per, k_sub = len(envs), self.drones_per_env, self.params.substeps
+        commands = np.asarray(commands, dtype=np.float64).reshape(n, per, 4)
+        replays = replays if replays is not None else [None] * n
+        if rngs is not None:
+            dt = 1.0 / self.params.control_hz
+            for e, rng in zip(envs, rngs):
+                if rng is not None:
+                    self._advance_gusts(int(e), rng, dt)
+        drones = (envs[:, None] * per + np.arange(per)).ravel()
+        replayed = np.zeros((n, per), bool)
+        if per > 1:
+            replayed[:, 1] = [r is not None for r in replays]
+        flown = self.active[drones] & ~replayed.ravel()
+        check, rival_near = self._may_touch(envs)
+        takeoff_z = self.spawn_z[envs] + self.params.takeoff_height
+        origins = self.origins[envs]
+        paths = np.empty((k_sub + 1, n * per, 3))
+        paths[0] = self.pos[drones]
+        running = np.ones(n, bool)
+        runs = np.full(n, k_sub)
+        contacts: list[int | None] = [None] * n
+        frozen: dict[int, list] = {}  # env position j -> its drones' states at the agent's contact
+        c, bodies, apply_force, apply_torque, world_frame = self.client, self.body_ids, pb.applyExternalForce, \
+            pb.applyExternalTorque, pb.WORLD_FRAME
+        teleport = [j for j in range(n) if replays[j] is not None and rival_near[j] and self.active[drones[j * per + 1]]]
+        to_check = np.flatnonzero(check).tolist()
+        agents = drones[::per]
+        climbing = not self.airborne[envs].all()
+        flat_commands = commands.reshape(-1, 4)
+
+        def flying():  # the drones flown (and their commands) while their env runs: recomputed after a contact
+            sel = flown & np.repeat(running, per)
+            idx = drones[sel]
+            cmd = flat_commands[sel]
+            bound = self._kernel.bind(idx, cmd) if self._kernel is not None else None
+            return idx, idx.tolist(), [bodies[d] for d in idx.tolist()], cmd, bound
+
+        idx, idx_list, idx_bodies, cmd, bound = flying()
         for k in range(k_sub):
-            for i, compute, apply, _, v_des, yaw_rate in loops:
-                apply(compute(states[i], v_des, yaw_rate), states[i])
-            if replayed >= 0 and rival_near:
-                self._teleport(replayed, replay[1], replay[2] + k)
-            step_simulation(physicsClientId=c)
-            run = k + 1
-            for i, _, _, read, _, _ in loops:
-                states[i] = read()
-                paths[i].append(states[i].pos)
+            if idx_list:
+                if bound is not None:
+                    force, torque = self._kernel.wrench(bound)
+                else:
+                    rpm = self.controller.compute(idx, self.rot[idx], self.vel[idx], self.omega[idx], cmd[:, :3], cmd[:, 3])
+                    force, torque = self.rotors.wrench(idx, rpm, self.rot[idx], self.vel[idx])
+                # WORLD_FRAME for both: PyBullet's LINK_FRAME torque on a base link is applied in the world frame
+                for b, f, t, p in zip(idx_bodies, force.tolist(), torque.tolist(), self.pos[idx].tolist()):
+                    apply_force(b, -1, f, p, world_frame, physicsClientId=c)
+                    apply_torque(b, -1, t, world_frame, physicsClientId=c)
+            for j in teleport:
+                if running[j]:
+                    flight, first = replays[j]
+                    self._teleport(int(envs[j]), flight, first + k)
+            pb.stepSimulation(physicsClientId=c)
+            self._read(idx, idx_bodies, bound)
+            paths[k + 1] = self.pos[drones]
+            if frozen:
+                for j in frozen:
+                    paths[k + 1, j * per:(j + 1) * per] = paths[k, j * per:(j + 1) * per]
             if record is not None:
-                record.append(states[0])
-            if not self.airborne and states[0].pos[2] > takeoff_z:
-                self.airborne = True
-            if check_contacts:
-                contact = self._agent_contact()
-                if contact is not None:
+                record.append(self.drone_state(int(drones[0])))
+            if climbing:
+                self.airborne[envs] |= running & (self.pos[agents, 2] - origins[:, 2] > takeoff_z)
+                climbing = not self.airborne[envs].all()
+            hit = False
+            for j in to_check:
+                if running[j]:
+                    contact = self._agent_contact(int(envs[j]))
+                    if contact is not None:
+                        contacts[j], running[j], runs[j], hit = contact, False, k + 1, True
+                        ds = drones[j * per:(j + 1) * per]
+                        frozen[j] = [(int(d), *self._body_state(int(d))) for d in ds if self.active[d]]
+            if hit:
+                if not running.any():
                     break
-        if replayed >= 0:
-            flight, first = replay[1], replay[2]
-            if not rival_near:  # out of reach: placed once, where the LiDAR will see it
-                self._teleport(replayed, flight, first + run)
-            states[replayed] = self._recorded_state(flight, first + run)
-            idx = np.minimum(np.arange(first, first + run + 1), flight.steps - 1)
-            paths[replayed] = flight.positions[idx]
-        for i in range(n):  # parked drones stand still
-            if i not in paths:
-                paths[i] = [states[i].pos] * (run + 1)
-        agent = np.asarray(paths[0])
-        rival = np.asarray(paths[1]) if n > 1 else None
-        return StepResult(agent, rival, contact, run)
+                idx, idx_list, idx_bodies, cmd, bound = flying()
+        for states in frozen.values():  # the env as it was at the contact, for the LiDAR and the next step
+            for d, pos, quat, vel, omega in states:
+                self._place(d, np.asarray(pos), quat, vel, omega)
+        results = []
+        for j, e in enumerate(envs.tolist()):
+            run = int(runs[j])
+            local = paths[: run + 1, j * per:(j + 1) * per] - origins[j]
+            rival_path = None
+            if per > 1:
+                if replays[j] is not None and self.active[drones[j * per + 1]]:
+                    flight, first = replays[j]
+                    if not rival_near[j]:  # out of reach: placed once, where the LiDAR will see it
+                        self._teleport(e, flight, first + run)
+                    self._set_recorded(e, flight, first + run)
+                    rival_path = flight.positions[np.minimum(np.arange(first, first + run + 1), flight.steps - 1)]
+                else:
+                    rival_path = local[:, 1]
+            results.append(StepResult(local[:, 0], rival_path, contacts[j], run))
+        return results
 
-    def _teleport(self, i: int, flight, index: int) -> None:
+    def _teleport(self, e: int, flight, index: int) -> None:
         pos, quat, vel, omega = flight.pose(index)
-        body, c = self.drones[i].body_id, self.client
-        pb.resetBasePositionAndOrientation(body, pos, quat, physicsClientId=c)
-        pb.resetBaseVelocity(body, vel, omega, physicsClientId=c)
+        ox, oy, oz = self.origins[e]
+        body = self.body_ids[e * self.drones_per_env + 1]
+        pb.resetBasePositionAndOrientation(body, (pos[0] + ox, pos[1] + oy, pos[2] + oz), quat, physicsClientId=self.client)
+        pb.resetBaseVelocity(body, vel, omega, physicsClientId=self.client)
 
-    @staticmethod
-    def _recorded_state(flight, index: int) -> DroneState:
+    def _set_recorded(self, e: int, flight, index: int) -> None:
         pos, quat, vel, omega = flight.pose(index)
-        return DroneState(pos, quat, pb.getMatrixFromQuaternion(quat), vel, omega)
+        d = e * self.drones_per_env + 1
+        self.pos[d], self.quat[d], self.vel[d], self.omega[d] = np.add(pos, self.origins[e]), quat, vel, omega
+        self.rot[d] = np.asarray(pb.getMatrixFromQuaternion(quat))
 
-    def rival_hit_gate(self) -> bool:
-        if len(self.drones) < 2 or not self.active[1]:
+    def rival_hit_gate(self, e: int) -> bool:
+        d = e * self.drones_per_env + 1
+        if self.drones_per_env < 2 or not self.active[d]:
             return False
-        gates = set(self.gate_ids)
-        return any(
-            ct[2] in gates for ct in pb.getContactPoints(bodyA=self.drones[1].body_id, physicsClientId=self.client)
-        )
+        return any(ct[2] in self._gate_set for ct in pb.getContactPoints(bodyA=self.body_ids[d], physicsClientId=self.client))
+
+    # ---- sensing ------------------------------------------------------------------------------
+    def cast(self, envs=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every agent of ``envs``' LiDAR pattern from its pose, in one ``rayTestBatch`` (chunked).
+
+        Out: hit distances (E, R) in metres (``inf`` for misses), hit labels (E, R) (``LABEL_NONE`` for
+        misses) and hit body ids (E, R) (-1 for misses).
+        """
+        envs = np.arange(self.num_envs) if envs is None else np.asarray(envs, dtype=np.int64)
+        lidar = self.lidar_params
+        agents = envs * self.drones_per_env
+        rot = self.rot[agents].reshape(-1, 3, 3)
+        pos = self.pos[agents]
+        start = (np.matmul(self._near, rot.transpose(0, 2, 1)) + pos[:, None]).reshape(-1, 3)
+        end = (np.matmul(self._far, rot.transpose(0, 2, 1)) + pos[:, None]).reshape(-1, 3)
+        threads = 1 if len(start) <= 1024 else 0  # 0: PyBullet's thread pool, worth it on large batches only
+        hits = []
+        for i in range(0, len(start), RAY_BATCH):
+            hits += pb.rayTestBatch(start[i:i + RAY_BATCH], end[i:i + RAY_BATCH], numThreads=threads, physicsClientId=self.client)
+        body = np.fromiter(map(_first, hits), dtype=np.int64, count=len(hits)).reshape(len(envs), -1)
+        frac = np.fromiter(map(_third, hits), dtype=np.float64, count=len(hits)).reshape(len(envs), -1)
+        lo, hi = lidar.range_min, lidar.range_max
+        dist = np.where(body >= 0, lo + frac * (hi - lo), np.inf)
+        return dist, self._labels[body], body
 
     def close(self) -> None:
         if self.client is not None and pb.isConnected(self.client):
             pb.disconnect(self.client)
         self.client = None
+
+
+class WorldSlot:
+    """One env of a ``RaceWorld``, with the interface of a world of one race (what ``GateRaceEnv`` uses).
+
+    ``states[k]`` is drone ``k``'s ``DroneState`` (local frame), ``active[k]`` whether it races. ``step``
+    runs one control period of this env alone (only for a world of one env: in a batch the batch steps).
+    """
+
+    def __init__(self, world: RaceWorld, e: int):
+        self.world, self.e = world, e
+        self.params, self.physics_dt, self.client = world.params, world.physics_dt, world.client
+        self.num_drones = world.drones_per_env
+        self.first = e * world.drones_per_env
+
+    @property
+    def states(self) -> list[DroneState]:
+        return [self.world.drone_state(self.first + k) for k in range(self.num_drones)]
+
+    def state(self, k: int = 0) -> DroneState:
+        return self.world.drone_state(self.first + k)
+
+    @property
+    def active(self) -> list[bool]:
+        return self.world.active[self.first:self.first + self.num_drones].tolist()
+
+    @property
+    def gate_ids(self) -> list[int]:
+        return self.world.gate_ids[self.e]
+
+    @property
+    def airborne(self) -> bool:
+        return bool(self.world.airborne[self.e])
+
+    @property
+    def rpm(self) -> np.ndarray:
+        """The agent's motor speeds (4,)."""
+        return self.world.rotors.rpm[self.first]
+
+    @property
+    def last_thrust(self) -> float:
+        return float(self.world.rotors.last_thrust[self.first])
+
+    def set_track(self, track: Track) -> None:
+        self.world.set_track(self.e, track)
+
+    def reset_drone(self, k: int, pos, yaw: float, spinning: bool) -> None:
+        self.world.reset_drone(self.e, k, pos, yaw, spinning)
+
+    def park_drone(self, k: int) -> None:
+        self.world.park_drone(self.e, k)
+
+    def unpark_all(self) -> None:
+        self.world.unpark_all(self.e)
+
+    def reset_wind(self, rng: np.random.Generator) -> None:
+        self.world.reset_wind(self.e, rng)
+
+    def rival_hit_gate(self) -> bool:
+        return self.world.rival_hit_gate(self.e)
+
+    def cast(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        dist, labels, body = self.world.cast([self.e])
+        return dist[0], labels[0], body[0]
+
+    def step(self, commands, rng: np.random.Generator | None = None, replay=None, record: list | None = None) -> StepResult:
+        if self.world.num_envs != 1:
+            raise RuntimeError("WorldSlot.step steps a world of one env; a batch is stepped by RaceWorld.step")
+        return self.world.step(np.asarray(commands, float)[None], [self.e], [rng], [replay], record=record)[0]
