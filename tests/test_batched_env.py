@@ -74,3 +74,102 @@ def test_env_i_of_a_batch_flies_the_single_env_golden_trajectory_of_seed_s_plus_
         for key in ("state", "position", "reward"):
             np.testing.assert_allclose(got[key], ref[key], atol=TOL.get(key, 1e-5), err_msg=f"env {i} {key}")
         np.testing.assert_allclose(got["reset_state"], ref["reset_state"], atol=1e-4, err_msg=f"env {i} resets")
+
+
+def test_the_torchrl_batch_resets_done_envs_alone_and_flies_the_golden_trajectories():
+    """``step_and_maybe_reset`` with the golden actions: partial resets through the ``"_reset"`` mask."""
+    import torch
+
+    from uav_torchrl.envs.torchrl_env import make_torchrl_env
+
+    scenario = "soccer_easy"
+    refs = [golden.load(scenario, s) for s in golden.SEEDS]
+    env = make_torchrl_env(golden.SCENARIOS[scenario], num_envs=len(refs))
+    assert env.batch_size == (len(refs),)
+    env.set_seed(golden.SEEDS[0])
+    td = env.reset()
+    states, resets = [], [[r] for r in td["state"].numpy()]
+    finals = []
+    for t in range(golden.STEPS):
+        td["action"] = torch.from_numpy(np.stack([ref["action"][t] for ref in refs]))
+        td, next_td = env.step_and_maybe_reset(td)
+        states.append(td["next", "state"].numpy())
+        done = td["next", "done"].squeeze(-1).numpy()
+        for i in np.flatnonzero(done):
+            resets[i].append(next_td["state"][i].numpy())  # the reset observation is at the root of the next step
+            finals.append((i, t))
+        td = next_td
+    states = np.stack(states, axis=1)
+    for i, ref in enumerate(refs):
+        np.testing.assert_allclose(states[i], ref["state"], atol=TOL["state"], err_msg=f"env {i}")
+        np.testing.assert_allclose(np.stack(resets[i]), ref["reset_state"], atol=1e-4, err_msg=f"env {i} resets")
+    # the envs ended exactly where the single env's episodes ended, and (above) the ("next", ...) state of
+    # those steps is the golden final observation, not the reset one
+    expected = sorted((i, t) for i, ref in enumerate(refs) for t in np.flatnonzero(ref["terminated"] | ref["truncated"]))
+    assert sorted(finals) == expected and expected
+    env.close()
+
+
+def test_the_autoreset_contract_final_observation_in_next_reset_observation_at_the_root():
+    from uav_torchrl.envs.torchrl_env import make_torchrl_env
+
+    env = make_torchrl_env({"env": {"max_steps": 4}, "rival": {"enabled": False}}, num_envs=2)
+    env.set_seed(0)
+    rollout = env.rollout(10, break_when_any_done=False)  # every 4th step is truncated, in both envs
+    done = rollout["next", "truncated"].squeeze(-1)
+    assert done[:, 3].all() and done[:, 7].all() and done.sum() == 4
+    sim_time = rollout["next", "race", "sim_time_s"]
+    assert (sim_time[:, 3] > 0.19).all()  # the final observation of the episode (4 steps of 50 ms)
+    assert (rollout["race", "sim_time_s"][:, 4] == 0).all()  # the next step starts from the reset observation
+    assert (rollout["next", "step_count"][:, 4] == 1).all()
+    env.close()
+
+
+def test_gymnasium_make_vec_gives_n_races_with_next_step_autoreset():
+    import gymnasium
+
+    import uav_torchrl  # noqa: F401  (registers the id)
+
+    scenario = "soccer_easy"
+    refs = [golden.load(scenario, s) for s in golden.SEEDS]
+    vec = gymnasium.make_vec(uav_torchrl.ENV_ID, num_envs=len(refs), vectorization_mode="vector_entry_point",
+                             **golden.SCENARIOS[scenario])
+    assert vec.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
+    obs, infos = vec.reset(seed=golden.SEEDS[0])
+    assert obs["lidar"]["points"].shape == (len(refs), 768, 3) and infos["position"].shape == (len(refs), 3)
+    stream = [[] for _ in refs]  # per env: its states as a single env would see them (reset obs apart)
+    episode = np.zeros(len(refs), int)
+    ended = np.zeros(len(refs), bool)
+    for _ in range(golden.STEPS // 2):
+        actions = np.stack([ref["action"][min(len(stream[i]), golden.STEPS - 1)] for i, ref in enumerate(refs)])
+        obs, rewards, terminated, truncated, infos = vec.step(actions)
+        for i in range(len(refs)):
+            if ended[i]:  # NEXT_STEP: this step reset env i (its action ignored), reward 0
+                episode[i] += 1
+                assert rewards[i] == 0 and not terminated[i] and not truncated[i]
+                np.testing.assert_allclose(obs["state"][i], refs[i]["reset_state"][episode[i]], atol=1e-4)
+            else:
+                stream[i].append(obs["state"][i])
+        ended = terminated | truncated
+    assert episode.sum() >= 2
+    for i, ref in enumerate(refs):
+        np.testing.assert_allclose(np.stack(stream[i]), ref["state"][: len(stream[i])], atol=TOL["state"])
+    vec.close()
+
+
+def test_a_cast_over_more_rays_than_one_pybullet_batch_equals_the_per_env_casts():
+    from uav_torchrl.envs.batch import GateRaceBatch
+    from uav_torchrl.sim.world import RAY_BATCH
+
+    batch = GateRaceBatch(24, env={"spawn": "random_segment"}, rival={"enabled": False})
+    batch.reset(seed=0)
+    assert 24 * 768 > RAY_BATCH
+    dist, labels, _ = batch.world.cast()
+    for e in (0, 11, 23):
+        one_dist, one_labels, _ = batch.world.cast([e])
+        np.testing.assert_array_equal(dist[e], one_dist[0])
+        np.testing.assert_array_equal(labels[e], one_labels[0])
+    assert (labels == 1).any(axis=1).all()  # every env sees its own gates...
+    local = batch.world.origins
+    assert np.linalg.norm(local[1] - local[0]) >= 2 * (52.5 + 30 + 40)  # ...and nothing of its neighbours'
+    batch.close()

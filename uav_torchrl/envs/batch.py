@@ -46,8 +46,13 @@ class GateRaceBatch:
         params = build(EnvParams, env, "env")
         rival_params = build(RivalParams, rival, "rival")
         first_track = TrackSource(track, params.track_file).track(np.random.default_rng(0))
-        self.world = RaceWorld(params.world, params.drone, params.controller, build(LidarParams, lidar, "lidar"),
-                               first_track, rival_params.enabled, num_envs=int(num_envs))
+        lidar_params = build(LidarParams, lidar, "lidar")
+        # how far a drone's rays reach from its cell's origin: the field (or the track, if it reaches
+        # beyond), then env.max_distance from a gate, then the LiDAR's range (+ jitter and margin)
+        extent = max(0.5 * max(params.world.field_size), float(np.abs(first_track.centres[:, :2]).max()))
+        reach = extent + params.max_distance + lidar_params.range_max + params.gate_jitter.position_m + 10.0
+        self.world = RaceWorld(params.world, params.drone, params.controller, lidar_params, first_track,
+                               rival_params.enabled, num_envs=int(num_envs), spacing=2.0 * reach)
         self.envs = [GateRaceEnv(env, track, lidar, rival, reward, slot=self.world.slot(i)) for i in range(num_envs)]
         self.num_envs = int(num_envs)
         self._rngs = None

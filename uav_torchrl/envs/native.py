@@ -34,10 +34,6 @@ _NUMPY = {torch.float32: np.float32, torch.int64: np.int64, torch.bool: np.bool_
 _SCALAR = torch.Size([])
 
 
-def _td(data: dict) -> TensorDict:
-    return TensorDict._new_unsafe(data, batch_size=_SCALAR)
-
-
 def info_specs(num_rays: int, truth: bool) -> dict:
     """Specs of what ``info_tensors`` returns."""
     specs = {
@@ -52,35 +48,65 @@ def info_specs(num_rays: int, truth: bool) -> dict:
     return specs
 
 
-def info_tensors(info: dict, truth: bool) -> dict:
-    """``race``, ``reward_terms`` (and ``truth``) sub-tensordicts from a step's ``info``.
-
-    One tensor per dtype, unbound into per-key views: a torch call costs microseconds here, and this runs
-    at every env step.
-    """
+def info_arrays(infos: list[dict], truth: bool) -> dict:
+    """``race``, ``reward_terms`` (and ``truth``) as nested dicts of numpy arrays with a leading env dim,
+    from each env's step ``info``: one array per dtype, split into per-key columns afterwards (this runs at
+    every env step, and a numpy or torch call costs microseconds here)."""
     race = {}
     for dtype, keys in RACE_SCALARS.items():
-        values = np.array([info.get(k, MISSING.get(k, 0)) for k in keys], dtype=_NUMPY[dtype])
-        race.update(zip(keys, torch.from_numpy(values).unbind()))
-    vectors = np.array([info.get(k, MISSING.get(k)) for k in RACE_VECTORS], dtype=np.float32)
-    race.update(zip(RACE_VECTORS, torch.from_numpy(vectors).unbind()))
-    terms = info["reward_terms"]
-    values = torch.tensor(list(terms.values()), dtype=torch.float32).unbind()
-    out = {"race": _td(race), "reward_terms": _td(dict(zip(terms, values)))}
+        values = np.array([[info.get(k, MISSING.get(k, 0)) for k in keys] for info in infos], dtype=_NUMPY[dtype])
+        race.update(zip(keys, values.T))
+    vectors = np.array([[info.get(k, MISSING.get(k)) for k in RACE_VECTORS] for info in infos], dtype=np.float32)
+    race.update(zip(RACE_VECTORS, vectors.transpose(1, 0, 2)))
+    names = list(infos[0]["reward_terms"])
+    terms = np.array([list(info["reward_terms"].values()) for info in infos], dtype=np.float32)
+    out = {"race": race, "reward_terms": dict(zip(names, terms.T))}
     if truth:
-        out["truth"] = _td({"points": torch.from_numpy(info["truth_points"]), "labels": torch.from_numpy(info["truth_labels"])})
+        out["truth"] = {"points": np.stack([info["truth_points"] for info in infos]),
+                        "labels": np.stack([info["truth_labels"] for info in infos])}
     return out
 
 
-class GateRaceTorchEnv(EnvBase):
-    """TorchRL env over one ``GateRaceEnv`` (see the module docstring for the keys)."""
+def _tensors(arrays: dict, batch_size: torch.Size, row: int | None) -> TensorDict:
+    """Nested dicts of numpy arrays (leading env dim) as a TensorDict; ``row``: keep that env only (the
+    unbatched env)."""
+    out = {}
+    for key, value in arrays.items():
+        if isinstance(value, dict):
+            out[key] = _tensors(value, batch_size, row)
+        else:
+            out[key] = torch.as_tensor(value if row is None else value[row])
+    return TensorDict._new_unsafe(out, batch_size=batch_size)
 
-    def __init__(self, env: GateRaceEnv, truth: bool = False, device: str | torch.device = "cpu"):
-        super().__init__(device=device, batch_size=torch.Size([]))
-        self.env = env  # a GateRaceEnv, or a Gymnasium wrapper around one (e.g. RecordEpisodes)
+
+def info_tensors(info: dict, truth: bool) -> dict:
+    """``race``, ``reward_terms`` (and ``truth``) sub-tensordicts of one env's step ``info`` (for ``GymWrapper``)."""
+    return dict(_tensors(info_arrays([info], truth), _SCALAR, 0).items())
+
+
+class GateRaceTorchEnv(EnvBase):
+    """TorchRL env over one ``GateRaceEnv`` (batch size ``()``) or a ``GateRaceBatch`` of N (batch size
+    ``(N,)``); see the module docstring for the keys.
+
+    Batched: ``set_seed(s)`` seeds env ``i`` with ``s + i`` at the next reset; a reset with a ``"_reset"``
+    mask (N, 1) resets only those envs (each as a single env's reset), the others keep flying.
+    Autoreset contract (TorchRL's): the ``("next", ...)`` entries of a done step hold the final observation
+    of the episode (a truncated episode bootstraps from it); the collector or ``step_and_maybe_reset`` then
+    resets the done envs and the reset observation goes to the root of the next step.
+    """
+
+    def __init__(self, env, truth: bool = False, device: str | torch.device = "cpu"):
+        from .batch import GateRaceBatch
+
+        self.batched = isinstance(env, GateRaceBatch)
+        n = env.num_envs if self.batched else 1
+        super().__init__(device=device, batch_size=torch.Size([n]) if self.batched else _SCALAR)
+        self.env = env  # a GateRaceEnv (or a Gymnasium wrapper around one, e.g. RecordEpisodes), or a GateRaceBatch
+        self.num_envs = n
         self.truth = truth
         self._next_seed: int | None = None
-        race = env.unwrapped
+        self._last: dict | None = None  # the latest observation arrays of every env (batched: for partial resets)
+        race = env.envs[0] if self.batched else env.unwrapped
         n_rays, r_max = race.lidar_params.num_rays, race.lidar_params.range_max
         obs = {
             "lidar": Composite(
@@ -90,41 +116,63 @@ class GateRaceTorchEnv(EnvBase):
             "state": Unbounded((race.state_dim,), dtype=torch.float32),
             **info_specs(n_rays, truth),
         }
-        self.observation_spec = Composite(obs)
-        self.action_spec = Bounded(-1.0, 1.0, (4,), dtype=torch.float32)
-        self.reward_spec = Unbounded((1,), dtype=torch.float32)
+        shape = self.batch_size
+        self.observation_spec = Composite(obs).expand(shape) if self.batched else Composite(obs)
+        self.action_spec = Bounded(-1.0, 1.0, (*shape, 4), dtype=torch.float32)
+        self.reward_spec = Unbounded((*shape, 1), dtype=torch.float32)
         self.done_spec = Composite(
-            done=Binary(1, (1,), dtype=torch.bool),
-            terminated=Binary(1, (1,), dtype=torch.bool),
-            truncated=Binary(1, (1,), dtype=torch.bool),
+            done=Binary(1, (*shape, 1), dtype=torch.bool),
+            terminated=Binary(1, (*shape, 1), dtype=torch.bool),
+            truncated=Binary(1, (*shape, 1), dtype=torch.bool),
+            shape=shape,
         )
 
-    def _observation(self, obs: dict, info: dict) -> dict:
-        lidar = obs["lidar"]
-        out = {
-            "lidar": _td({"points": torch.from_numpy(lidar["points"]), "mask": torch.from_numpy(lidar["mask"]).bool()}),
-            "state": torch.from_numpy(obs["state"]),
+    def _arrays(self, observations: list[dict], infos: list[dict]) -> dict:
+        arrays = {
+            "lidar": {"points": np.stack([o["lidar"]["points"] for o in observations]),
+                      "mask": np.stack([o["lidar"]["mask"] for o in observations]).astype(bool)},
+            "state": np.stack([o["state"] for o in observations]),
         }
-        out.update(info_tensors(info, self.truth))
-        return out
+        arrays.update(info_arrays(infos, self.truth))
+        return arrays
+
+    def _td(self, arrays: dict) -> TensorDict:
+        return _tensors(arrays, self.batch_size, None if self.batched else 0)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        obs, info = self.env.reset(seed=self._next_seed)
-        self._next_seed = None
-        out = self._observation(obs, info)
-        false = torch.zeros(1, dtype=torch.bool)
+        seed, self._next_seed = self._next_seed, None
+        if not self.batched:
+            obs, info = self.env.reset(seed=seed)
+            arrays = self._arrays([obs], [info])
+        else:
+            mask = tensordict.get("_reset", None) if tensordict is not None else None
+            envs = list(range(self.num_envs)) if mask is None or self._last is None else \
+                torch.nonzero(mask.reshape(self.num_envs, -1).any(-1)).flatten().tolist()
+            outs = self.env.reset(seed=seed, envs=envs)
+            fresh = self._arrays([o for o, _ in outs], [i for _, i in outs])
+            arrays = fresh if self._last is None or len(envs) == self.num_envs else _put_rows(self._last, fresh, envs)
+            self._last = arrays
+        out = self._td(arrays)
+        false = torch.zeros((*self.batch_size, 1), dtype=torch.bool)
         out.update(done=false, terminated=false.clone(), truncated=false.clone())
-        return _td(out)
+        return out
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").detach().cpu().numpy()
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        out = self._observation(obs, info)
-        out["reward"] = torch.tensor([reward], dtype=torch.float32)
-        out["terminated"] = torch.tensor([terminated])
-        out["truncated"] = torch.tensor([truncated])
-        out["done"] = torch.tensor([terminated or truncated])
-        return _td(out)
+        if self.batched:
+            outs = self.env.step(action)
+        else:
+            outs = [self.env.step(action)]
+        arrays = self._arrays([o[0] for o in outs], [o[4] for o in outs])
+        if self.batched:
+            self._last = arrays
+        out = self._td(arrays)
+        shape = (*self.batch_size, 1)
+        terminated = torch.tensor([o[2] for o in outs]).reshape(shape)
+        truncated = torch.tensor([o[3] for o in outs]).reshape(shape)
+        out["reward"] = torch.tensor([o[1] for o in outs], dtype=torch.float32).reshape(shape)
+        out["terminated"], out["truncated"], out["done"] = terminated, truncated, terminated | truncated
+        return out
 
     def _set_seed(self, seed: int | None) -> None:
         self._next_seed = seed
@@ -132,3 +180,16 @@ class GateRaceTorchEnv(EnvBase):
     def close(self, *, raise_if_closed: bool = True) -> None:
         self.env.close()
         super().close(raise_if_closed=raise_if_closed)
+
+
+def _put_rows(base: dict, rows: dict, envs: list[int]) -> dict:
+    """``base`` (nested arrays, leading env dim) with rows ``envs`` replaced by ``rows``' (a copy)."""
+    out = {}
+    for key, value in base.items():
+        if isinstance(value, dict):
+            out[key] = _put_rows(value, rows[key], envs)
+        else:
+            value = value.copy()
+            value[envs] = rows[key]
+            out[key] = value
+    return out

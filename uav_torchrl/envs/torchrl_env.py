@@ -60,14 +60,27 @@ class RaceInfoReader(BaseInfoDictReader):
 
 
 def make_torchrl_env(
-    cfg: Mapping, *, truth: bool = False, device: str | torch.device = "cpu", backend: str = "native", wrap=None
+    cfg: Mapping, *, truth: bool = False, device: str | torch.device = "cpu", backend: str = "native", wrap=None,
+    num_envs: int | None = None,
 ) -> TransformedEnv:
     """The gate race as a TorchRL ``TransformedEnv`` with DESIGN.md's keys (see ``envs/native.py``).
 
-    ``wrap``: an optional callable applied to the Gymnasium env first (e.g. a recording wrapper).
+    ``num_envs``: ``None`` (default) for one env of batch size ``()``; N for a ``GateRaceBatch`` of N races in
+    one PyBullet world, batch size ``(N,)`` (the native backend only). ``wrap``: an optional callable applied
+    to the Gymnasium env first (e.g. a recording wrapper; unbatched envs only).
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if num_envs is not None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be None or an integer >= 1, got {num_envs!r}")
+        if backend != "native" or wrap is not None:
+            raise ValueError(f"num_envs={num_envs} needs backend='native' and no wrap= (got backend={backend!r}, "
+                             f"wrap={wrap!r}): a batch steps all its envs in one world, a Gymnasium wrapper wraps one")
+        from .batch import GateRaceBatch
+
+        batch = GateRaceBatch(num_envs, **env_sections(cfg))
+        return TransformedEnv(GateRaceTorchEnv(batch, truth=truth, device=device), Compose(StepCounter(), RewardSum()))
     gym_env = make_gym_env(cfg)
     if wrap is not None:
         gym_env = wrap(gym_env)
@@ -88,11 +101,15 @@ class EnvFactory:
     """Picklable ``make_torchrl_env`` for worker processes (``import torchrl`` forces ``spawn``).
 
     ``pipeline``: point-cloud transforms appended after the env (``envs/pipeline.py``), e.g. the
-    denoise -> segment -> PointNet-features chain of ``conf/transforms/``.
+    denoise -> segment -> PointNet-features chain of ``conf/transforms/``. ``num_envs``: as in
+    ``make_torchrl_env`` (a batch of N races per process).
     """
 
     def __init__(self, cfg: Mapping, truth: bool = False, backend: str = "native", pipeline: list | None = None,
-                 record: tuple[str, int] | None = None):
+                 record: tuple[str, int] | None = None, num_envs: int | None = None):
+        if num_envs is not None and record is not None:
+            raise ValueError(f"recording (record={record}) records one unbatched env; got num_envs={num_envs}")
+        self.num_envs = num_envs
         self.cfg = env_sections(cfg)
         self.truth = truth
         self.backend = backend
@@ -107,7 +124,8 @@ class EnvFactory:
 
     def __call__(self) -> TransformedEnv:
         torch.set_num_threads(1)
-        env = make_torchrl_env(self.cfg, truth=self.truth, backend=self.backend, wrap=self._wrap if self.record else None)
+        env = make_torchrl_env(self.cfg, truth=self.truth, backend=self.backend, wrap=self._wrap if self.record else None,
+                               num_envs=self.num_envs)
         if self.pipeline:
             from .pipeline import build_pipeline
 

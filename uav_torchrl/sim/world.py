@@ -1,9 +1,11 @@
 """The PyBullet race world: N copies of the race (ground, gates, the agent's drone, an optional rival) in
 one physics client, stepped together.
 
-Each copy ("env") lives in its own cell of a grid ``ENV_SPACING`` metres apart, farther than any drone
-flies from its field plus the LiDAR's range, so nothing reaches across: no contact, no ray. All copies
-share the ground plane. ``step`` runs one control period for every env at once: for each physics substep
+Each copy ("env") lives in its own cell of a square grid, ``spacing`` metres apart: more than twice the
+farthest a drone flies from its cell's origin plus the LiDAR's range (``GateRaceBatch`` sets it from the
+field, the tracks, ``env.max_distance`` and the LiDAR), so nothing reaches across: no contact, no ray.
+All copies share the ground plane. The grid is kept compact on purpose: a ray cast far from the
+origin costs more (0.84 ms for 768 rays at the origin, 1.06 ms at 15 km here). ``step`` runs one control period for every env at once: for each physics substep
 the controllers and motors of all flown drones are evaluated in one set of numpy operations
 (``CascadedController``, ``Rotors``), each drone gets its wrench (two PyBullet calls), then one
 ``stepSimulation`` advances them all. ``cast`` traces every agent's LiDAR pattern in one ``rayTestBatch``
@@ -17,6 +19,7 @@ the race logic (``envs/gate_race.py``) uses.
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass, field
 from operator import itemgetter
@@ -32,10 +35,8 @@ from .quadrotor import DroneState, QuadrotorParams, Rotors, create_drone_body, r
 from .track import Track
 
 _first, _third = itemgetter(0), itemgetter(2)  # a ray hit's body id and hit fraction
-ENV_SPACING = 1000.0  # m between env cells: > 2 x (field + max_distance + LiDAR range) for any track here
-GRID_COLUMNS = 16
 RAY_BATCH = pb.MAX_RAY_INTERSECTION_BATCH_SIZE - 1  # one fewer: a full batch was reported to drop a ray
-PARK_LOCAL = (300.0, 300.0, 5.0)  # where a drone that left the race waits, inside its own cell
+PARK_LOCAL = (0.0, 0.0, -50.0)  # where a drone that left the race waits: under its cell's ground, out of every ray
 
 
 @dataclass
@@ -84,12 +85,14 @@ class StepResult(NamedTuple):
 class RaceWorld:
     """PyBullet DIRECT world of ``num_envs`` races; per env the agent (drone 0) and optionally a rival (1).
 
+    ``spacing``: metres between env cells (see the module docstring).
+
     Drone ``k`` of env ``e`` has the global index ``e * drones_per_env + k`` in the state arrays ``pos``
     (world frame), ``quat``, ``rot`` (row-major), ``vel`` and ``omega`` (world frame), all (D, ...).
     """
 
     def __init__(self, params: WorldParams, drone: QuadrotorParams, gains: ControllerGains, lidar: LidarParams,
-                 tracks: Track | list[Track], with_rival: bool, num_envs: int = 1):
+                 tracks: Track | list[Track], with_rival: bool, num_envs: int = 1, spacing: float = 300.0):
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         tracks = [tracks] * num_envs if isinstance(tracks, Track) else list(tracks)
@@ -105,9 +108,8 @@ class RaceWorld:
         pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=c)
         self.ground_id = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c),
                                             physicsClientId=c)
-        cell = np.arange(num_envs)
-        self.origins = np.stack([ENV_SPACING * (cell % GRID_COLUMNS), ENV_SPACING * (cell // GRID_COLUMNS),
-                                 np.zeros(num_envs)], axis=1)
+        cell, columns = np.arange(num_envs), math.ceil(math.sqrt(num_envs))
+        self.origins = np.stack([spacing * (cell % columns), spacing * (cell // columns), np.zeros(num_envs)], axis=1)
         count = num_envs * self.drones_per_env
         colours = [(0.9, 0.2, 0.1, 1), (0.1, 0.3, 0.9, 1)]
         self.body_ids = [create_drone_body(c, drone, self.origins[d // self.drones_per_env] + (0, 0, 1),
@@ -452,12 +454,20 @@ class RaceWorld:
         pos = self.pos[agents]
         start = (np.matmul(self._near, rot.transpose(0, 2, 1)) + pos[:, None]).reshape(-1, 3)
         end = (np.matmul(self._far, rot.transpose(0, 2, 1)) + pos[:, None]).reshape(-1, 3)
-        threads = 1 if len(start) <= 1024 else 0  # 0: PyBullet's thread pool, worth it on large batches only
+        threads = 1 if len(start) <= 1024 else 0  # 0: PyBullet's pool (hardware threads - 1); pays on big batches
         hits = []
-        for i in range(0, len(start), RAY_BATCH):
-            hits += pb.rayTestBatch(start[i:i + RAY_BATCH], end[i:i + RAY_BATCH], numThreads=threads, physicsClientId=self.client)
-        body = np.fromiter(map(_first, hits), dtype=np.int64, count=len(hits)).reshape(len(envs), -1)
-        frac = np.fromiter(map(_third, hits), dtype=np.float64, count=len(hits)).reshape(len(envs), -1)
+        collecting = gc.isenabled()
+        gc.disable()  # the hits are ~3 tuples a ray: letting the collector scan them costs ~15% of the cast
+        try:
+            for i in range(0, len(start), RAY_BATCH):
+                hits += pb.rayTestBatch(start[i:i + RAY_BATCH], end[i:i + RAY_BATCH], numThreads=threads,
+                                        physicsClientId=self.client)
+            body = np.fromiter(map(_first, hits), dtype=np.int64, count=len(hits)).reshape(len(envs), -1)
+            frac = np.fromiter(map(_third, hits), dtype=np.float64, count=len(hits)).reshape(len(envs), -1)
+        finally:
+            del hits
+            if collecting:
+                gc.enable()
         lo, hi = lidar.range_min, lidar.range_max
         dist = np.where(body >= 0, lo + frac * (hi - lo), np.inf)
         return dist, self._labels[body], body
