@@ -13,7 +13,9 @@ seed: 0
 steps: 3000
 resets: 200
 repeats: 3
-parts: [env]
+parts: [env]                 # env | train | transforms | batch
+batch_sizes: [1, 4, 16, 64]  # envs per process timed by the batch part (TorchRL env, raw floor, RSS)
+collector_batch_sizes: [16]  # ... and by its collector rows (full chain + PointNet policy vs one env)
 
 hydra:
   run:

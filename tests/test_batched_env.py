@@ -173,3 +173,18 @@ def test_a_cast_over_more_rays_than_one_pybullet_batch_equals_the_per_env_casts(
     local = batch.world.origins
     assert np.linalg.norm(local[1] - local[0]) >= 2 * (52.5 + 30 + 40)  # ...and nothing of its neighbours'
     batch.close()
+
+
+def test_the_compiled_flight_stack_computes_what_the_numpy_path_computes():
+    """``sim/_flight.c`` (the default where ``cc`` works) against the numpy reference of
+    ``CascadedController.compute`` + ``Rotors.wrench``: the same flight, step for step."""
+    from uav_torchrl.sim.native import FLIGHT
+
+    if FLIGHT.get() is None:
+        pytest.skip(f"no compiled flight stack here: {FLIGHT.status()}")
+    compiled = replay_batch("random_wind", golden.SEEDS[:2])
+    with FLIGHT.switched_off():
+        reference = replay_batch("random_wind", golden.SEEDS[:2])
+    for got, ref in zip(compiled, reference):
+        np.testing.assert_allclose(got["position"], ref["position"], atol=1e-9)
+        np.testing.assert_allclose(got["state"], ref["state"], atol=1e-5)

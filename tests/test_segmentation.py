@@ -219,6 +219,22 @@ def test_shipped_weights_label_simulated_scans():
     assert td["lidar", "features"].shape == (len(pts), enc.out_dim)
 
 
+def test_a_batch_of_simulated_scans_is_labelled_as_each_scan_alone():
+    """The batched path (all clouds' valid points in one pass, the screen and full head across the batch)
+    against the one-cloud path the env step takes: the same labels, features to float rounding."""
+    seg = PointSegmentation.pretrained(out_keys=[("lidar", "labels"), ("lidar", "keep"), ("lidar", "features")])
+    pts, msk, _ = simulated_scans()
+    raw = TensorDict({"lidar": {"points": pts, "mask": msk}}, [len(pts)])
+    down = VoxelDownsample(seg.model.meta["voxel_size"], seg.model.meta["num_points"], subsample="random")(raw)
+    batch = seg(down.clone())
+    for i in range(len(pts)):
+        alone = seg(down[i].clone())
+        assert torch.equal(alone["lidar", "labels"], batch["lidar", "labels"][i])
+        assert torch.equal(alone["lidar", "keep"], batch["lidar", "keep"][i])
+        torch.testing.assert_close(alone["lidar", "features"], batch["lidar", "features"][i], atol=1e-5, rtol=1e-5)
+    assert batch["lidar", "keep"].any(-1).sum() >= len(pts) // 2  # most scans keep gate or drone points
+
+
 # ---- training -------------------------------------------------------------------------------------------
 def tiny_dataset(path, rays=256, counts=(24, 8)):
     """Ground plane (0), a box (1) and a small cluster (2) per scan, in the load_scans format."""

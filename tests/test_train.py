@@ -246,3 +246,20 @@ def test_shipped_random_track_checkpoint_laps_an_unseen_track_ahead_of_the_rival
     ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
     assert ev["track"] == "random" and ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
     assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
+
+
+def test_training_on_batched_envs_collects_n_races_per_process_and_evaluates_them_as_a_batch(tmp_path):
+    out = tmp_path / "run"
+    proc = uav_train(*tiny(out, 512, "collector.envs_per_worker=4", "train.eval_every_frames=512",
+                           "train.eval_episodes=4"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = (out / "metrics.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    last = dict(zip(header, rows[-1].split(",")))
+    assert last["frames"] == "512" and last["eval/completion_rate"] != ""
+    assert load_checkpoint(out / "checkpoints" / "final.pt")["frames"] == 512
+    bad = uav_train(*tiny(tmp_path / "bad", 512, "collector.envs_per_worker=3"), cwd=tmp_path)
+    assert bad.returncode == 2 and "multiple of the envs it collects from (3" in bad.stderr
+    recorded = uav_train(*tiny(tmp_path / "rec", 512, "collector.envs_per_worker=4", "train.record_every_episodes=1"),
+                         cwd=tmp_path)
+    assert recorded.returncode == 2 and "records one unbatched env" in recorded.stderr

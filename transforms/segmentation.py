@@ -92,6 +92,13 @@ def segment_points(
     msk = mask.reshape(b, m)
     lut = _keep_lookup(keep_classes, model.num_classes, points.device)
     with torch.no_grad():
+        if b != 1 and model.encoder.tnet is None:  # a batch: all clouds' valid points in one pass
+            labels, deep, cloud = model.predict_compact(pts, msk)
+            keep = lut[labels] & msk
+            if return_features:
+                feats = model.kept_features_compact(deep, cloud, keep.reshape(-1)[msk.reshape(-1)], b)
+                return labels.reshape(*batch, m), keep.reshape(*batch, m), feats.reshape(*batch, -1).to(points.dtype)
+            return labels.reshape(*batch, m), keep.reshape(*batch, m)
         if b != 1:
             labels, deep = model.predict(pts, msk)
             keep = lut[labels] & msk

@@ -223,6 +223,51 @@ class PointSegNet(nn.Module):
             labels[:, idx] = self._head(local[:, idx], glob, points, None, queries=points[:, idx]).argmax(-1)
         return labels, deep
 
+    def predict_compact(self, points: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`predict` of a batch (B, N, 3) / (B, N), run on the valid points of all clouds gathered
+        into one pass (the per-op cost is shared by the batch; no work on invalid points).
+
+        Returns ``(labels (B, N) int64, deep (K, F), cloud (K,))``: the labels as :meth:`predict_cloud`
+        gives them cloud by cloud, and the ``global_layer`` features of the K valid points with the cloud
+        each belongs to, in row-major order (for :meth:`kept_features_compact`). No T-Net.
+        """
+        b, n = mask.shape
+        enc = self.encoder
+        flat = mask.reshape(b * n)
+        where = flat.nonzero().squeeze(1)
+        cloud = torch.div(where, n, rounding_mode="floor")
+        outs = enc.mlp(points.reshape(b * n, 3)[where], 0, self.global_layer + 1)
+        local, deep = outs[enc.local_layer], outs[-1]
+        glob = deep.new_zeros(b, deep.shape[1]).scatter_reduce(0, cloud.unsqueeze(1).expand_as(deep), deep, "amax")
+        labels = torch.zeros(b * n, dtype=torch.long, device=points.device)
+        if self.screen_width:
+            h = self.screen_local(local) + self.screen_global(glob)[cloud]
+            passed = (self.screen_out(F.relu(self.screen_norm(h))).squeeze(-1) > self.screen_threshold).nonzero().squeeze(1)
+        else:
+            passed = torch.arange(where.numel(), device=points.device)
+        if passed.numel():
+            # the full head on the passed points, padded per cloud (its local moments look at the cloud's points)
+            pc = cloud[passed]
+            counts = torch.bincount(pc, minlength=b)
+            slot = torch.arange(passed.numel(), device=points.device) - (torch.cumsum(counts, 0) - counts)[pc]
+            q = int(counts.max())
+            local_q = local.new_zeros(b, q, local.shape[1])
+            local_q[pc, slot] = local[passed]
+            queries = points.new_zeros(b, q, 3)
+            queries[pc, slot] = points.reshape(b * n, 3)[where[passed]]
+            logits = self._head(local_q, glob, points, mask, queries=queries)
+            labels[where[passed]] = logits[pc, slot].argmax(-1)
+        return labels.reshape(b, n), deep, cloud
+
+    def kept_features_compact(self, deep: torch.Tensor, cloud: torch.Tensor, keep: torch.Tensor, batch: int) -> torch.Tensor:
+        """:meth:`kept_features` from :meth:`predict_compact`'s ``deep`` (K, F) and ``cloud`` (K,), with
+        ``keep`` (K,) bool the kept ones: (batch, F_out), zeros for a cloud that keeps nothing."""
+        x = deep[keep]
+        outs = self.encoder.mlp(x, self.global_layer + 1)
+        last = outs[-1] if outs else x
+        index = cloud[keep].unsqueeze(1).expand(-1, last.shape[1])
+        return last.new_zeros(batch, last.shape[1]).scatter_reduce(0, index, last, "amax")
+
     def _head_numpy(self, local: np.ndarray, glob: np.ndarray, points: np.ndarray, queries: np.ndarray) -> np.ndarray:
         """:meth:`_head`'s logits (K, C) of one cloud in numpy: ``local`` (K, F) at the ``queries`` (K, 3)
         among the cloud's valid ``points`` (N, 3), ``glob`` (G,)."""

@@ -4,5 +4,6 @@ kind: multi_sync
 total_frames: 3000000
 frames_per_batch: 8192
 workers: 2
+envs_per_worker: 1            # races per process, one batch in one PyBullet world (1: one unbatched env)
 ray_num_cpus: null
 reset_each_batch: false       # true (with kind=sync): resumed runs reproduce batches exactly

@@ -86,6 +86,7 @@ class CollectorParams:
     total_frames: int = 3_000_000
     frames_per_batch: int = 8192
     workers: int = 2  # processes for multi_sync / ray actors
+    envs_per_worker: int = 1  # races per process, stepped as one batch in one PyBullet world (1: one env)
     ray_num_cpus: Optional[int] = None  # local Ray instance size; null = workers
     reset_each_batch: bool = False  # reset (and reseed) the envs at every batch: with kind=sync a resumed
     # run then reproduces the batches of an uninterrupted one exactly; off by default because it cuts
@@ -102,10 +103,17 @@ class CollectorParams:
             raise ValueError(
                 f"collector.frames_per_batch ({self.frames_per_batch}) must be <= collector.total_frames ({self.total_frames})"
             )
-        if self.kind != "sync" and self.frames_per_batch % self.workers:
+        envs = self.envs_per_worker * (1 if self.kind == "sync" else self.workers)
+        if self.frames_per_batch % envs:
             raise ValueError(
-                f"collector.frames_per_batch ({self.frames_per_batch}) must be a multiple of collector.workers ({self.workers})"
+                f"collector.frames_per_batch ({self.frames_per_batch}) must be a multiple of the envs it collects from "
+                f"({envs}: collector.workers x collector.envs_per_worker)"
             )
+
+    @property
+    def num_envs(self) -> int | None:
+        """``num_envs`` of each worker's env (``make_torchrl_env``): None for one unbatched env."""
+        return self.envs_per_worker if self.envs_per_worker > 1 else None
 
 
 @dataclass

@@ -79,12 +79,13 @@ def train(cfg, out_dir: Path) -> dict:
     config = to_dict(cfg)
     pipeline = policy_pipeline(config.get("transforms"), cfg.model)
     weights = shipped_weights_digests(weights_read(pipeline, cfg.model))  # read at the start; in every checkpoint
-    make_env = EnvFactory(config, pipeline=pipeline)
+    make_env = EnvFactory(config, pipeline=pipeline)  # one env: the warm start, probes
     if cfg.train.record_every_episodes:
         train_env = EnvFactory(config, pipeline=pipeline,
-                               record=(str(out_dir / "episodes"), cfg.train.record_every_episodes))
+                               record=(str(out_dir / "episodes"), cfg.train.record_every_episodes),
+                               num_envs=cfg.collector.num_envs)
     else:
-        train_env = make_env
+        train_env = EnvFactory(config, pipeline=pipeline, num_envs=cfg.collector.num_envs)
 
     # ---- models, loss, optimiser ----------------------------------------------------------------
     probe = make_env()
@@ -134,7 +135,9 @@ def train(cfg, out_dir: Path) -> dict:
     seed_next_batch()
     logger = MetricsLogger(out_dir, tensorboard=cfg.logger.tensorboard)
     eval_config = {**config, "env": to_dict(cfg.eval_env_params())}
-    eval_env = EnvFactory(eval_config, pipeline=pipeline)()
+    # the periodic evaluation flies its episodes as one batch when the training envs are batched
+    eval_batch = min(cfg.train.eval_episodes, cfg.collector.envs_per_worker)
+    eval_env = EnvFactory(eval_config, pipeline=pipeline, num_envs=eval_batch if eval_batch > 1 else None)()
     next_eval = (frames // cfg.train.eval_every_frames + 1) * cfg.train.eval_every_frames
     next_ckpt = (frames // cfg.train.checkpoint_every_frames + 1) * cfg.train.checkpoint_every_frames
     stop = _Stop()

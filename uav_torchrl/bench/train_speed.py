@@ -16,6 +16,17 @@ from ..models.policy import ModelParams, make_actor_critic
 from .env_speed import median_time
 
 
+def untrained_actor(make_env):
+    """A fresh actor for the env ``make_env`` builds: the PointNet-features policy where its pipeline gives
+    ``("lidar", "features")``, else the state-only MLP."""
+    probe = make_env()
+    use_features = ("lidar", "features") in probe.observation_spec.keys(True)
+    feature_dim = probe.observation_spec["lidar", "features"].shape[-1] if use_features else 256
+    state_dim = probe.observation_spec["state"].shape[-1]
+    probe.close()
+    return make_actor_critic(state_dim, ModelParams(use_features=use_features, feature_dim=feature_dim))[0]
+
+
 def _collector_fps(make_env, policy, frames: int, repeats: int) -> float:
     collector = Collector(make_env, policy, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
     it = iter(collector)
@@ -33,13 +44,7 @@ def bench_training(cfg: dict, pipelines: dict[str, list], frames: int = 1024, re
     rows.append({"name": "collector, bare env (random actions)", "median": bare_fps, "unit": "frames/s", "notes": "sync Collector"})
     for name, pipeline in pipelines.items():
         make_env = EnvFactory(cfg, pipeline=pipeline)
-        probe = make_env()
-        use_features = ("lidar", "features") in probe.observation_spec.keys(True)
-        feature_dim = probe.observation_spec["lidar", "features"].shape[-1] if use_features else 256
-        state_dim = probe.observation_spec["state"].shape[-1]
-        probe.close()
-        actor, _ = make_actor_critic(state_dim, ModelParams(use_features=use_features, feature_dim=feature_dim))
-        fps = _collector_fps(make_env, actor, frames, repeats)
+        fps = _collector_fps(make_env, untrained_actor(make_env), frames, repeats)
         rows.append({"name": f"collector, {name} + policy", "median": fps, "unit": "frames/s",
                      "notes": f"{bare_fps / fps:.2f}x the bare env's time per frame"})
     rows += _ppo_update_rows(EnvFactory(cfg), {"state-only MLP 2x256": ModelParams(use_features=False)}, frames, repeats)

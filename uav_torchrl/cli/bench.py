@@ -3,6 +3,7 @@
     uav-bench                      # env part at the default config
     uav-bench parts=[env,train,transforms]
     uav-bench steps=1000 repeats=5 rival=none
+    uav-bench parts=[batch] batch_sizes=[1,4,16,64] collector_batch_sizes=[16]
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from ..params import to_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import BenchConfig, validate
 
-PARTS = ("env", "train", "transforms")
+PARTS = ("env", "train", "transforms", "batch")
 
 
 def format_table(rows: list[dict]) -> str:
@@ -39,6 +40,9 @@ def main(cfg: DictConfig) -> None:
     unknown = sorted(set(params.parts) - set(PARTS))
     if unknown:
         raise ValueError(f"unknown bench part(s) {unknown}; valid parts: {list(PARTS)}")
+    bad = [n for n in [*params.batch_sizes, *params.collector_batch_sizes] if isinstance(n, bool) or not isinstance(n, int) or n < 1]
+    if bad:
+        raise ValueError(f"batch_sizes and collector_batch_sizes take integers >= 1, got {bad}")
     torch.set_num_threads(1)
     env_cfg = env_sections(to_dict(params))
     rows = []
@@ -64,6 +68,15 @@ def main(cfg: DictConfig) -> None:
             from ..bench.chain_speed import bench_chain
 
             rows += bench_chain(env_cfg, params.transforms, seed=params.seed)
+    if "batch" in params.parts:
+        print(f"batch part: env at N={list(params.batch_sizes)}, collector at N={list(params.collector_batch_sizes)} ...",
+              flush=True)
+        from ..bench.batch_speed import bench_batch_collector, bench_batch_env
+
+        rows += bench_batch_env(env_cfg, list(params.batch_sizes), params.steps, params.repeats, params.seed)
+        if params.transforms:
+            rows += bench_batch_collector(env_cfg, params.transforms, list(params.collector_batch_sizes), frames=1024,
+                                          repeats=params.repeats)
     print(format_table(rows))
     out = run_dir() / "bench.json"
     atomic_write_json(out, {

@@ -72,6 +72,8 @@ class BenchConfig(TaskConfig):
     repeats: int = 3  # the median of this many measurements is reported
     parts: list = field(default_factory=lambda: ["env"])
     transforms: Any = None  # the point-cloud chain timed by the train part (conf/transforms/)
+    batch_sizes: list = field(default_factory=lambda: [1, 4, 16, 64])  # envs per process timed by the batch part
+    collector_batch_sizes: list = field(default_factory=lambda: [16])  # ... and by its collector rows
 
 
 @dataclass

@@ -1,0 +1,97 @@
+"""Batched simulation speed (``uav-bench parts=[batch]``): the TorchRL env at N races per process against
+the raw PyBullet floor at the same N, its memory, and the sync collector with the full transform chain and
+the frozen PointNet policy at N envs per process against one env, side by side in one run.
+
+Each env size runs in a fresh process (``spawn``), so the RSS reported is that of a process holding
+that batch alone.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+
+import torch
+
+from .env_speed import median_time, raw_floor
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096 / 2**20
+
+
+def _env_sizes_worker(cfg: dict, n: int, steps: int, repeats: int, seed: int, queue) -> None:
+    torch.set_num_threads(1)
+    from ..envs.torchrl_env import make_torchrl_env
+
+    env = make_torchrl_env(cfg, num_envs=n)
+    env.set_seed(seed)
+    env.rollout(5, break_when_any_done=False)  # first resets, the rival's recorded flight
+    batch_steps = max(steps // n, 10)
+    env_s = median_time(lambda: env.rollout(batch_steps, break_when_any_done=False), repeats) / batch_steps
+    world = env.base_env.env.world
+    floor_s = median_time(raw_floor(world, batch_steps), repeats) / batch_steps
+    queue.put({"n": n, "env_s": env_s, "floor_s": floor_s, "rss_mb": _rss_mb()})
+    env.close()
+
+
+def _in_process(target, *args):
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=target, args=(*args, queue))
+    proc.start()
+    try:
+        result = queue.get(timeout=1800)
+    finally:
+        proc.join(timeout=60)
+    return result
+
+
+def bench_batch_env(cfg: dict, sizes: list[int], steps: int, repeats: int, seed: int = 0) -> list[dict]:
+    """Rows: TorchRL env frames/s (random actions, partial resets, LiDAR + rival) and the raw floor per drone
+    (12 stepSimulation + one chunked rayTestBatch of every env's rays per batch step) at each N, and RSS."""
+    rows = []
+    for n in sizes:
+        r = _in_process(_env_sizes_worker, cfg, n, steps, repeats, seed)
+        per_frame, floor = r["env_s"] / n, r["floor_s"] / n
+        rows += [
+            {"name": f"batched TorchRL env, N={n}", "median": 1.0 / per_frame, "unit": "frames/s",
+             "notes": f"{per_frame * 1e3:.2f} ms/frame; env.rollout, random actions, one process"},
+            {"name": f"raw PyBullet floor per drone, N={n}", "median": floor * 1e3, "unit": "ms",
+             "notes": f"env / floor {per_frame / floor:.2f}x"},
+            {"name": f"RSS, N={n}", "median": r["rss_mb"], "unit": "MiB", "notes": "the process after its rollouts"},
+        ]
+    return rows
+
+
+def _collector_worker(cfg: dict, chain: list, n: int | None, frames: int, repeats: int, queue) -> None:
+    torch.set_num_threads(1)
+    from torchrl.collectors import Collector
+
+    from ..envs.torchrl_env import EnvFactory
+    from .train_speed import untrained_actor
+
+    make_env = EnvFactory(cfg, pipeline=chain, num_envs=n)
+    actor = untrained_actor(make_env)
+    collector = Collector(make_env, actor, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
+    it = iter(collector)
+    next(it)  # warm-up batch (env construction, first resets)
+    seconds = median_time(lambda: next(it), repeats)
+    collector.shutdown()
+    queue.put(frames / seconds)
+
+
+def bench_batch_collector(cfg: dict, chain: list, sizes: list[int], frames: int, repeats: int) -> list[dict]:
+    """Rows: sync-collector frames/s with ``chain`` and the policy on top, one env (``N=1``, unbatched)
+    against N envs per process, each in a fresh process, the ratio to the single env."""
+    single = _in_process(_collector_worker, cfg, chain, None, frames, repeats)
+    rows = [{"name": "collector, one env, full chain + PointNet policy", "median": single, "unit": "frames/s",
+             "notes": f"{1e3 / single:.2f} ms/frame; sync Collector, {frames} frames a batch"}]
+    for n in sizes:
+        fps = _in_process(_collector_worker, cfg, chain, n, frames, repeats)
+        rows.append({"name": f"collector, N={n} envs per process, full chain + PointNet policy", "median": fps,
+                     "unit": "frames/s", "notes": f"{1e3 / fps:.2f} ms/frame; {fps / single:.2f}x the one-env collector"})
+    return rows
+
+
+__all__ = ["bench_batch_env", "bench_batch_collector"]
