@@ -19,8 +19,10 @@ def straight_track(start=(0.0, 0.0, 2.0, 0.0), gates=((10.0, 0.0, 2.0, 0.0), (30
 
 
 def make_env(track="soccer_easy", rival=False, noise=True, **env) -> GateRaceEnv:
+    """``rival``: False, True, or a mapping of rival settings (the rival on)."""
     lidar = {} if noise else {"noise": {"enabled": False}}
-    return GateRaceEnv(env=env, track=track, lidar=lidar, rival={"enabled": rival})
+    rival = {"enabled": True, **rival} if isinstance(rival, dict) else {"enabled": rival}
+    return GateRaceEnv(env=env, track=track, lidar=lidar, rival=rival)
 
 
 def fly(env: GateRaceEnv, action, steps: int):

@@ -40,7 +40,7 @@ SCENARIOS = {
 
 def heuristic_action(env, rng: np.random.Generator) -> np.ndarray:
     """Half speed towards a point before the next gate (on its axis), yaw towards the gate, plus noise."""
-    state = env.world.states[0]
+    state = env.agent_state()
     pos = np.asarray(state.pos)
     gate = env.track.gates[env.progress.next_gate]
     target = gate.centre - gate.normal * min(0.5 * np.linalg.norm(gate.centre - pos), 3.0) - pos

@@ -14,7 +14,7 @@ from .conftest import fly, make_env, straight_track
 def test_hover_holds_altitude_and_thrust_equals_weight(straight_env):
     env = straight_env
     env.reset(seed=0)
-    z0 = env.world.states[0].pos[2]
+    z0 = env.agent_state().pos[2]
     infos, term, trunc = fly(env, [0, 0, 0, 0], steps=5 * 20)  # 5 s at 20 Hz
     assert not term and not trunc
     heights = np.array([i["position"][2] for i in infos])
@@ -47,7 +47,7 @@ def test_forward_command_reaches_speed_within_two_seconds():
     target = 10.0
     infos, term, _ = fly(env, [target / env.params.action.max_speed, 0, 0, 0], steps=40)  # 2 s
     assert not term
-    speed = np.linalg.norm(env.world.states[0].vel)
+    speed = np.linalg.norm(env.agent_state().vel)
     assert speed == pytest.approx(target, rel=0.05)
 
 
@@ -55,7 +55,7 @@ def test_top_speed_and_speed_clipped_to_norm():
     env = make_env(straight_track(gates=((300.0, 0.0, 2.0, 0.0), (600.0, 0.0, 2.0, 0.0))), noise=False, max_distance=700.0)
     env.reset(seed=0)
     fly(env, [1, 0, 0, 0], steps=80)  # 4 s at full forward command
-    v = env.world.states[0].vel
+    v = env.agent_state().vel
     assert math.hypot(v[0], v[1]) >= 14.5  # the default max speed is 15 m/s
     # an all-axes command is clipped to the same speed norm, not sqrt(3) times it
     (vx, vy, vz), _ = env.command_from_action(np.array([1, 1, 1, 0], np.float32))
@@ -71,7 +71,7 @@ def test_tilt_and_motor_limits_hold_in_aggressive_manoeuvres():
     for action in ([1, 0, 0, 0], [-1, 0, 0, 1], [0, 1, 0, -1], [0, -1, 0, 0]):
         for _ in range(15):
             env.step(np.asarray(action, np.float32))
-            rot = env.world.states[0].rot
+            rot = env.agent_state().rot
             tilt = math.acos(max(-1.0, min(1.0, rot[8])))
             assert tilt <= max_tilt + math.radians(8)  # setpoint is limited; transients overshoot a little
             assert max(env.world.rpm) <= params.max_rpm + 1e-6
@@ -87,7 +87,7 @@ def test_wind_pushes_the_drone_downwind_and_the_controller_holds_it():
     speeds = []
     for _ in range(300):  # 15 s
         windy.step(np.zeros(4, np.float32))
-        speeds.append(windy.world.states[0].vel[1])
+        speeds.append(windy.agent_state().vel[1])
     assert abs(calm_infos[-1]["position"][1]) < 1e-3
     assert max(speeds[:40]) > 0.1  # pushed downwind (+y) at first (0.19 m/s = drag / velocity gain)
     assert abs(speeds[-1]) < 0.02  # then the velocity loop's integrator cancels the drag of the wind

@@ -33,14 +33,12 @@ def test_rival_flies_a_lap_without_collision():
     laps = [i["rival_lap_time_s"] for i in infos if "rival_lap_time_s" in i]
     assert laps and 12 < laps[0] < 25
     assert infos[-1]["rival_gates_passed"] >= 12
-    assert env.rival_flight is not None and not env.rival_flight.crashed
+    assert env.rival.flight is not None and not env.rival.flight.crashed
 
 
 def test_replay_matches_live_simulation():
-    live, replay = make_env(rival=True), make_env(rival=True)
-    live.rival_params.mode = "live"
-    live.rival_replay = live._rival_replays()
-    assert replay.rival_replay and not live.rival_replay
+    live, replay = make_env(rival={"mode": "live"}), make_env(rival=True)
+    assert replay.rival.replays and not live.rival.replays
     live.reset(seed=0)
     replay.reset(seed=0)
     for _ in range(200):
@@ -54,7 +52,7 @@ def test_replay_matches_live_simulation():
 def test_agent_hovering_on_the_rival_line_is_hit_by_the_rival():
     env = make_env(rival=True)
     env.reset(seed=0)
-    target = env.rival_flight.positions[240 * 3]  # where the rival will be 3 s after the start
+    target = env.rival.flight.positions[240 * 3]  # where the rival will be 3 s after the start
     env.world.reset_drone(0, target, 0.0, spinning=True)
     infos, term, _ = fly(env, [0, 0, 0, 0], steps=100)
     assert term and infos[-1]["crash_cause"] == "drone"
@@ -62,7 +60,7 @@ def test_agent_hovering_on_the_rival_line_is_hit_by_the_rival():
 
 def test_jitter_switches_the_rival_to_live_and_replay_mode_refuses_it():
     env = make_env(rival=True, gate_jitter={"position_m": 0.3, "yaw_deg": 0.0})
-    assert not env.rival_replay
+    assert not env.rival.replays
     with pytest.raises(ValueError, match="replay needs a fixed track"):
         from uav_torchrl.envs.gate_race import GateRaceEnv
 

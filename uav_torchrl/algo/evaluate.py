@@ -109,7 +109,7 @@ def run_torchrl_episode(env, actor, seed: int, on_step: Callable[[], None] | Non
     laps = race["lap_time_s"][~torch.isnan(race["lap_time_s"])]
     rival_laps = race["rival_lap_time_s"][~torch.isnan(race["rival_lap_time_s"])]
     crashed = bool(last["race", "crashed"])
-    unwrapped = env.base_env.env.unwrapped  # the GateRaceEnv under the native TorchRL env
+    unwrapped = env.base_env.races[0]  # the GateRaceEnv under the native TorchRL env
     cause = unwrapped.crash_cause if crashed else ""
     return EpisodeResult(
         seed=seed,

@@ -35,7 +35,7 @@ def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: i
 
     torch.set_num_threads(1)
     env = make_env()
-    unwrapped = env.base_env.env.unwrapped  # the GateRaceEnv under the native TorchRL env
+    unwrapped = env.base_env.races[0]  # the GateRaceEnv under the native TorchRL env
     teacher = BaselinePolicy(unwrapped, RivalParams(max_speed=params.teacher_speed, max_accel=params.teacher_accel),
                              tracking="path")
     rng = np.random.default_rng(seed)

@@ -29,7 +29,7 @@ def _env_sizes_worker(cfg: dict, n: int, steps: int, repeats: int, seed: int, qu
     env.rollout(5, break_when_any_done=False)  # first resets, the rival's recorded flight
     batch_steps = max(steps // n, 10)
     env_s = median_time(lambda: env.rollout(batch_steps, break_when_any_done=False), repeats) / batch_steps
-    world = env.base_env.env.world
+    world = env.base_env.world
     floor_s = median_time(raw_floor(world, batch_steps), repeats) / batch_steps
     queue.put({"n": n, "env_s": env_s, "floor_s": floor_s, "rss_mb": _rss_mb()})
     env.close()

@@ -84,7 +84,7 @@ def bench_env(cfg: dict, steps: int, resets: int, repeats: int, seed: int = 0) -
     floor_s = median_time(raw_floor(env.world.world, steps), repeats) / steps
     reset_s = median_time(lambda: [env.reset() for _ in range(resets)], repeats) / resets
     rays = env.lidar_params.num_rays
-    rival = "replayed" if env.rival_replay else ("live" if env.rival_params.enabled else "off")
+    rival = "off" if env.rival is None else ("replayed" if env.rival.replays else "live")
     env.close()
     torchrl_s = {}
     for backend in ("native", "gym"):

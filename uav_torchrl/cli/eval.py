@@ -64,7 +64,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
                 print(f"uav-eval: the checkpoint was trained with env.{key}={trained}; evaluating with it (not {asked})")
                 env_config["env"][key] = trained
         env = EnvFactory(env_config, pipeline=policy_pipeline(train_config.get("transforms"), model))()
-        unwrapped = env.base_env.env
+        unwrapped = env.base_env.races[0]
     bar_width = unwrapped.params.world.gate_bar_width
     commit = git_commit() if cfg.record else ""
 
@@ -81,7 +81,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
                 result = run_episode(env, policy, seed, on_step=on_step)
             else:
                 quats = []
-                grab = lambda: quats.append([tuple(s.quat) for s in unwrapped.world.states])  # noqa: E731
+                grab = lambda: quats.append([tuple(s.quat) for s in (unwrapped.agent_state(), unwrapped.rival_state()) if s is not None])  # noqa: E731
 
                 def on_rollout(td):
                     grab()

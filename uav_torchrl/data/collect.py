@@ -56,7 +56,7 @@ class PerturbedBaseline(BaselinePolicy):
         env = self.env
         self.rng = rng if rng is not None else np.random.default_rng(0)
         rp = env.rival_params if speed is None else dataclasses.replace(env.rival_params, max_speed=float(speed))
-        s = env.world.states[0]
+        s = env.agent_state()
         path = baseline_path(env.track, np.asarray(s.pos), s.yaw, env.params.laps, rp, first_gate=env.progress.next_gate)
         self.pilot = SplinePilot(path, rp)
         self.bias = (0.5 * self.noise * self.rng.standard_normal(4)).astype(np.float32)
@@ -122,7 +122,7 @@ def record_dataset(
                     n_rec, t, end = 0, 0, "max_steps"
                     while not writer.full(split):
                         if t % every == 0:
-                            s = env.world.states[0]
+                            s = env.agent_state()
                             pose = np.concatenate([np.asarray(s.pos), np.asarray(s.quat)])
                             writer.add(split, obs["lidar"]["points"], obs["lidar"]["mask"], info["truth_points"],
                                        info["truth_labels"], pose, episode)

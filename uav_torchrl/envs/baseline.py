@@ -35,7 +35,7 @@ class BaselinePolicy:
 
     def reset(self) -> None:
         env = self.env
-        s = env.world.states[0]
+        s = env.agent_state()
         rp = self.params if self.params is not None else env.rival_params
         path = baseline_path(env.track, np.asarray(s.pos), s.yaw, env.params.laps, rp, first_gate=env.progress.next_gate)
         self.pilot = SplinePilot(path, rp)
@@ -51,7 +51,7 @@ class BaselinePolicy:
 
     def __call__(self, obs=None) -> np.ndarray:
         env = self.env
-        s = env.world.states[0]
+        s = env.agent_state()
         t = env.t if self.tracking == "time" else self._path_time(np.asarray(s.pos))
         (vx, vy, vz), yaw_rate = self.pilot.command(s, t)
         c, si = math.cos(s.yaw), math.sin(s.yaw)

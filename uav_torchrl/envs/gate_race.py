@@ -51,9 +51,10 @@ from gymnasium import spaces
 
 from ..params import build
 from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams, ray_directions, scan_from_hits
-from ..sim.race import RaceProgress, ReplayedProgress
-from ..sim.rival import RivalParams, SplinePilot, baseline_path, rival_start
-from ..sim.rival_flight import record_rival_flight
+from ..sim.quadrotor import DroneState
+from ..sim.race import RaceProgress
+from ..sim.rival import RivalParams
+from ..sim.rival_flight import Rival
 from ..sim.track import Track, jitter_track
 from ..sim.world import RaceWorld, StepResult, WorldSlot
 from .config import EnvParams, TrackSource
@@ -87,6 +88,9 @@ class GateRaceEnv(gym.Env):
         self.tracks = TrackSource(track, self.params.track_file)
         self.base_track = self.tracks.track(np.random.default_rng(0))
         p = self.params
+        fixed = (self.tracks.fixed is not None and p.gate_jitter.position_m == 0 and p.gate_jitter.yaw_deg == 0
+                 and not p.world.wind.enabled)  # then the rival's flight is the same in every episode
+        self.rival = Rival(self.rival_params, p.world, p.drone, p.controller, fixed) if self.rival_params.enabled else None
         if slot is None:
             self.world = RaceWorld(p.world, p.drone, p.controller, self.lidar_params, self.base_track,
                                    self.rival_params.enabled).slot(0)
@@ -113,27 +117,8 @@ class GateRaceEnv(gym.Env):
             }
         )
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self._paths: dict[tuple, Any] = {}
         self.track: Track = self.base_track
         self.progress: RaceProgress | None = None
-        self.rival_progress: RaceProgress | ReplayedProgress | None = None
-        self.pilot: SplinePilot | None = None
-        self.rival_replay = self._rival_replays()
-        self.rival_flight = None
-        self._rival_step = 0
-
-    def _rival_replays(self) -> bool:
-        """Replay a recorded rival flight when it is the same in every episode (see ``sim/rival_flight.py``)."""
-        mode = self.rival_params.mode
-        fixed = (
-            self.tracks.fixed is not None
-            and self.params.gate_jitter.position_m == 0
-            and self.params.gate_jitter.yaw_deg == 0
-            and not self.params.world.wind.enabled
-        )
-        if mode == "replay" and not fixed:
-            raise ValueError("rival.mode=replay needs a fixed track: no gate jitter, no per-episode tracks, no wind")
-        return mode == "replay" or (mode == "auto" and fixed)
 
     # ---- reset ----------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -151,8 +136,9 @@ class GateRaceEnv(gym.Env):
         self.world.reset_drone(0, pos, yaw, spinning=airborne)
         self.progress = RaceProgress(track, p.laps, self.physics_dt)
         self.progress.reset(next_gate)
-        if self.rival_params.enabled:
-            self._reset_rival(track)
+        if self.rival is not None:
+            start, yaw = self.rival.reset(track)
+            self.world.reset_drone(1, start, yaw, spinning=start[2] > 0.3)
         self.t = 0.0
         self.steps = 0
         self.last_action = np.zeros(4, np.float32)
@@ -179,26 +165,6 @@ class GateRaceEnv(gym.Env):
         pos = a + frac * (b - a) + np.array([dx, dy, 0.0])
         heading = b - pos
         return pos, math.atan2(heading[1], heading[0]) + dyaw, k, True
-
-    def _reset_rival(self, track: Track) -> None:
-        rp, p = self.rival_params, self.params
-        start, yaw = rival_start(track, rp.start_offset)
-        self.world.reset_drone(1, start, yaw, spinning=start[2] > 0.3)
-        self._rival_step = 0
-        if self.rival_replay:
-            self.rival_flight = record_rival_flight(p.world, p.drone, p.controller, track, rp)
-            self.rival_progress = ReplayedProgress(self.rival_flight.pass_times, self.rival_flight.lap_times, len(track.gates))
-            return
-        self.rival_progress = RaceProgress(track, rp.laps, self.physics_dt)
-        key = (track, tuple(start), rp.laps)
-        if key not in self._paths:
-            self._paths = {key: baseline_path(track, start, yaw, rp.laps, rp)}  # keep the latest only
-        self.pilot = SplinePilot(self._paths[key], rp)
-
-    def _rival_done(self) -> bool:
-        if self.rival_replay:
-            return self._rival_step >= self.rival_flight.steps - 1
-        return self.world.rival_hit_gate() or self.t >= self.pilot.done_time
 
     # ---- step -----------------------------------------------------------------------------------
     def command_from_action(self, action: np.ndarray) -> tuple[tuple[float, float, float], float]:
@@ -233,22 +199,16 @@ class GateRaceEnv(gym.Env):
         velocity, yaw_rate = self.command_from_action(self._action)
         commands = np.zeros((world.num_drones, 4))
         commands[0] = (*velocity, yaw_rate)
-        self._rival_active = world.num_drones > 1 and world.active[1]
+        self._rival_active = self.rival is not None and world.active[1]
         replay = None
         if self._rival_active:
-            if self.rival_replay:
-                replay = (self.rival_flight, self._rival_step)
-            else:
-                velocity, yaw_rate = self.pilot.command(world.state(1), self.t)
-                commands[1] = (*velocity, yaw_rate)
+            commands[1], replay = self.rival.command(world.state(1), self.t)
         return commands, replay
 
     def settle_step(self, result: StepResult) -> None:
         """The race's bookkeeping after the world ran the control period of ``begin_step``: gates, laps,
         the rival (parked once its flight is over), reward terms, termination. ``finish_step`` then observes."""
         action, world = self._action, self.world
-        rival_active = self._rival_active
-        self._rival_step += result.substeps_run
         t0 = self.t
         self.t += result.substeps_run * self.physics_dt
         self.steps += 1
@@ -256,13 +216,8 @@ class GateRaceEnv(gym.Env):
         laps_before = self.progress.laps_done
         gate_before = self.progress.next_gate
         passed = self.progress.update(result.agent_positions, t0)
-        if rival_active:
-            if self.rival_replay:
-                self.rival_progress.advance(self.t)
-            else:
-                self.rival_progress.update(result.rival_positions, t0)
-            if self._rival_done():
-                world.park_drone(1)
+        if self._rival_active and self.rival.advance(result, t0, self.t, world.rival_hit_gate):
+            world.park_drone(1)
 
         pos = np.asarray(world.state(0).pos)
         crashed = result.contact is not None
@@ -309,6 +264,15 @@ class GateRaceEnv(gym.Env):
         obs, info = self._observe(self.np_random, info, hits)
         return obs, reward, terminated, truncated, info
 
+    # ---- what outside code reads (evaluation, the teacher, the recorder, the dataset tool) ----------------
+    def agent_state(self) -> DroneState:
+        """The agent drone's state in this race's frame (position, quaternion, rotation, velocities)."""
+        return self.world.state(0)
+
+    def rival_state(self) -> DroneState | None:
+        """The rival's state (``None`` without a rival)."""
+        return self.world.state(1) if self.rival is not None else None
+
     # ---- observation ----------------------------------------------------------------------------
     def _gate_distance(self) -> float:
         g = self.track.gates[self.progress.next_gate]
@@ -342,24 +306,19 @@ class GateRaceEnv(gym.Env):
             "reward_terms": dict.fromkeys(TERMS, 0.0),
             "reward_sums": dict(self.reward_sums),
         }
-        if self.rival_params.enabled:
+        if self.rival is not None:
+            progress = self.rival.progress
             info["rival_position"] = np.asarray(world.state(1).pos, dtype=np.float64)
-            info["rival_gates_passed"] = self.rival_progress.gates_passed
-            if self.rival_progress.lap_times:
-                info["rival_lap_time_s"] = self.rival_progress.lap_times[0]
+            info["rival_gates_passed"] = progress.gates_passed
+            if progress.lap_times:
+                info["rival_lap_time_s"] = progress.lap_times[0]
         return info
 
     def rival_reference_lap(self) -> float:
         """The rival's first lap on this episode's track, flown alone from its start (NaN without a rival,
         or if it hits a gate). The episode ends at the agent's lap, often before the rival has one; this is
         its lap "in the same episode" (same jittered gates, same start) for the comparison."""
-        if not self.rival_params.enabled:
-            return math.nan
-        if self.rival_progress.lap_times:
-            return float(self.rival_progress.lap_times[0])
-        p = self.params
-        flight = record_rival_flight(p.world, p.drone, p.controller, self.track, self.rival_params)
-        return float(flight.lap_times[0]) if flight.lap_times else math.nan
+        return math.nan if self.rival is None else self.rival.reference_lap(self.track)
 
     def close(self) -> None:
         if self._owns_world:

@@ -127,6 +127,16 @@ class GateRaceTorchEnv(EnvBase):
             shape=shape,
         )
 
+    @property
+    def races(self) -> list:
+        """The ``GateRaceEnv`` of each env (their ``track``, ``progress``, ``agent_state()`` ...)."""
+        return list(self.env.envs) if self.batched else [self.env.unwrapped]
+
+    @property
+    def world(self):
+        """The ``RaceWorld`` all the envs race in."""
+        return self.races[0].world.world
+
     def _arrays(self, observations: list[dict], infos: list[dict]) -> dict:
         arrays = {
             "lidar": {"points": np.stack([o["lidar"]["points"] for o in observations]),

@@ -40,9 +40,8 @@ def git_commit(start: Path | None = None) -> str:
 
 
 def _states(env) -> tuple[Any, Any]:
-    states = env.world.states
-    rival = states[1].quat if len(states) > 1 else None
-    return states[0].quat, rival
+    rival = env.rival_state()
+    return env.agent_state().quat, None if rival is None else rival.quat
 
 
 def record_gym_step(rec: EpisodeRecorder, env, info: dict, value: float | None = None) -> None:

@@ -1,7 +1,8 @@
 /* The flight stack of every drone flown in one physics substep: cascaded controller, motor lag, rotor
  * wrench and drag, in double precision and in the order of controller.py / quadrotor.py's numpy path
  * (which is the reference: the tests compare the two). State arrays are indexed by global drone index
- * d = idx[i]; command and output rows by i. Built by uav_torchrl/sim/native.py. */
+ * d = idx[i]; command and output rows by i. `state` rows are (position 3, quaternion x y z w 4, velocity 3,
+ * angular velocity 3), world frame, as PyBullet reports them. Built by uav_torchrl/sim/native.py. */
 #include <math.h>
 #include <stdint.h>
 
@@ -20,13 +21,14 @@ static double wrap(double a) {
     return r - PI;
 }
 
-void flight_step(int64_t m, const int64_t *idx, const double *rot_all, const double *vel_all, const double *omega_all,
-                 const double *cmd, double *integral, double *yaw_sp, double *rpm_all, const double *wind_all,
-                 double *last_thrust, const double *k, double *force, double *torque) {
+/* out rows (M, 9): the world force (3), torque (3) and the drone's position (3, the force's point) */
+void flight_step(int64_t m, const int64_t *idx, const double *rot_all, const double *state, const double *cmd,
+                 double *integral, double *yaw_sp, double *rpm_all, const double *wind_all, double *last_thrust,
+                 const double *k, double *out) {
     const double *rows = k + K_ROWS, *mixer = k + K_ROWS + 12;
     for (int64_t i = 0; i < m; i++) {
         const int64_t d = idx[i];
-        const double *r = rot_all + 9 * d, *v = vel_all + 3 * d, *w = omega_all + 3 * d, *c = cmd + 4 * i;
+        const double *r = rot_all + 9 * d, *v = state + 13 * d + 7, *w = state + 13 * d + 10, *c = cmd + 4 * i;
         double *it = integral + 3 * d;
         /* 1. velocity loop -> desired force (world), with drag feed-forward */
         double ex = c[0] - v[0], ey = c[1] - v[1], ez = c[2] - v[2];
@@ -102,7 +104,9 @@ void flight_step(int64_t m, const int64_t *idx, const double *rot_all, const dou
         double by = r[1] * ax + r[4] * ay + r[7] * az;
         double bz = r[2] * ax + r[5] * ay + r[8] * az;
         double gx = -k[K_DRAGXY] * bx, gy = -k[K_DRAGXY] * by, gz = total - k[K_DRAGZ] * bz;
-        double *f = force + 3 * i, *q = torque + 3 * i;
+        double *f = out + 9 * i, *q = out + 9 * i + 3;
+        const double *p = state + 13 * d;
+        f[6] = p[0]; f[7] = p[1]; f[8] = p[2];
         f[0] = r[0] * gx + r[1] * gy + r[2] * gz;
         f[1] = r[3] * gx + r[4] * gy + r[5] * gz;
         f[2] = r[6] * gx + r[7] * gy + r[8] * gz;
@@ -112,10 +116,10 @@ void flight_step(int64_t m, const int64_t *idx, const double *rot_all, const dou
     }
 }
 
-/* Row-major rotation matrices of quaternions (x, y, z, w) of the drones idx, as Bullet computes them. */
-void quat_to_rot(int64_t m, const int64_t *idx, const double *quat_all, double *rot_all) {
+/* Row-major rotation matrices of the state rows' quaternions of the drones idx, as Bullet computes them. */
+void quat_to_rot(int64_t m, const int64_t *idx, const double *state, double *rot_all) {
     for (int64_t i = 0; i < m; i++) {
-        const double *q = quat_all + 4 * idx[i];
+        const double *q = state + 13 * idx[i] + 3;
         double *r = rot_all + 9 * idx[i];
         double x = q[0], y = q[1], z = q[2], w = q[3];
         double s = 2.0 / (x * x + y * y + z * z + w * w);

@@ -23,7 +23,7 @@ from .quadrotor import GRAVITY, Rotors
 
 def _declare(lib: ctypes.CDLL) -> None:
     i64, ptr = ctypes.c_int64, ctypes.c_void_p
-    lib.flight_step.argtypes = [i64] + [ptr] * 13
+    lib.flight_step.argtypes = [i64] + [ptr] * 11
     lib.flight_step.restype = None
     lib.quat_to_rot.argtypes = [i64, ptr, ptr, ptr]
     lib.quat_to_rot.restype = None
@@ -36,44 +36,43 @@ class FlightKernel:
     """Binds the C flight stack to one world's state arrays (their addresses are taken once: the arrays
     are updated in place and must not be replaced).
 
-    ``bind(idx, cmd)`` prepares drones ``idx`` (M,) int64 and their commands (M, 4) float64 (rebound when the
-    set of flown drones changes); ``wrench(bound)`` -> force, torque (M, 3) each; ``rotations(bound)``
-    recomputes ``rot[idx]`` from ``quat[idx]``.
+    ``state`` is the world's (D, 13) rows (position, quaternion, velocity, angular velocity). ``bind(idx, cmd)``
+    prepares drones ``idx`` (M,) int64 and their commands (M, 4) float64 (rebound when the set of flown
+    drones changes); ``wrench(bound)`` -> (M, 9) force, torque, position; ``rotations(bound)`` recomputes
+    ``rot[idx]`` from the quaternions.
     """
 
     def __init__(self, lib: ctypes.CDLL, controller: CascadedController, rotors: Rotors, rot: np.ndarray,
-                 vel: np.ndarray, omega: np.ndarray, quat: np.ndarray):
+                 state: np.ndarray):
         self.lib = lib
         c, p = controller, rotors.params
         self._k = np.ascontiguousarray(
             [GRAVITY, *c._k, c._tan_tilt, c.dt, rotors._alpha, rotors._max_rpm, rotors._kf, p.drag_xy, p.drag_z,
              *np.ravel(rotors._rows), *np.ravel(c._mixer)], dtype=np.float64)
-        arrays = (rot, vel, omega, c.integral, c.yaw_setpoint, rotors.rpm, rotors.wind, rotors.last_thrust, quat)
+        arrays = (rot, state, c.integral, c.yaw_setpoint, rotors.rpm, rotors.wind, rotors.last_thrust)
         for a in arrays:
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise ValueError("flight state arrays must be C-contiguous float64")
         self._keep = arrays  # the addresses below stay valid as long as these arrays live
-        count = rot.shape[0]
-        self._force, self._torque = np.empty((count, 3)), np.empty((count, 3))
-        rot_p, vel_p, omega_p, integral_p, yaw_p, rpm_p, wind_p, thrust_p, quat_p = (
-            ctypes.c_void_p(a.ctypes.data) for a in arrays)
-        k_p, force_p, torque_p = (ctypes.c_void_p(a.ctypes.data) for a in (self._k, self._force, self._torque))
-        self._state_args = (rot_p, vel_p, omega_p)
-        self._out_args = (integral_p, yaw_p, rpm_p, wind_p, thrust_p, k_p, force_p, torque_p)
-        self._quat_rot = (quat_p, rot_p)
+        self._out = np.empty((rot.shape[0], 9))
+        rot_p, state_p, integral_p, yaw_p, rpm_p, wind_p, thrust_p = (ctypes.c_void_p(a.ctypes.data) for a in arrays)
+        k_p, out_p = ctypes.c_void_p(self._k.ctypes.data), ctypes.c_void_p(self._out.ctypes.data)
+        self._state_args = (rot_p, state_p)
+        self._out_args = (integral_p, yaw_p, rpm_p, wind_p, thrust_p, k_p, out_p)
+        self._rot_args = (state_p, rot_p)
 
     def bind(self, idx: np.ndarray, cmd: np.ndarray) -> tuple:
         """The call arguments for drones ``idx`` and commands ``cmd`` (kept alive by the returned tuple)."""
         idx, cmd = np.ascontiguousarray(idx, dtype=np.int64), np.ascontiguousarray(cmd, dtype=np.float64)
         return idx, cmd, ctypes.c_void_p(idx.ctypes.data), ctypes.c_void_p(cmd.ctypes.data)
 
-    def wrench(self, bound: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """Force and torque (M, 3) of the drones of ``bind(idx, cmd)`` (views of buffers the next call reuses)."""
+    def wrench(self, bound: tuple) -> np.ndarray:
+        """(M, 9) rows of the drones of ``bind(idx, cmd)``: world force (3), torque (3) and position (3, where
+        the force applies); a view of a buffer the next call reuses."""
         idx, _, idx_p, cmd_p = bound
-        m = len(idx)
-        self.lib.flight_step(m, idx_p, *self._state_args, cmd_p, *self._out_args)
-        return self._force[:m], self._torque[:m]
+        self.lib.flight_step(len(idx), idx_p, *self._state_args, cmd_p, *self._out_args)
+        return self._out[: len(idx)]
 
     def rotations(self, bound: tuple) -> None:
-        """``rot[idx] = `` the rotation matrices of ``quat[idx]`` for the drones of ``bind``."""
-        self.lib.quat_to_rot(len(bound[0]), bound[2], *self._quat_rot)
+        """``rot[idx] = `` the rotation matrices of the quaternions in ``state[idx]`` for the drones of ``bind``."""
+        self.lib.quat_to_rot(len(bound[0]), bound[2], *self._rot_args)

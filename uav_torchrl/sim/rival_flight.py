@@ -6,10 +6,12 @@ so on a fixed track (no gate jitter, no per-episode tracks, no wind) it is the s
 pilot, and the race world then replays its pose and velocity at every physics step (1.4 us instead of
 ~30 us for controller + motors). PyBullet still sees the rival body, so contacts and LiDAR returns are
 unchanged. ``rival.mode`` chooses: ``live``, ``replay``, or ``auto`` (replay where the flight is fixed).
+``Rival`` is the one object an env holds for its rival, live or replayed.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +19,7 @@ import numpy as np
 from .controller import ControllerGains
 from .lidar import LidarParams
 from .quadrotor import QuadrotorParams
-from .race import RaceProgress
+from .race import RaceProgress, ReplayedProgress
 from .rival import RivalParams, SplinePilot, baseline_path, rival_start
 from .track import Track
 from .world import RaceWorld, WorldParams
@@ -96,3 +98,66 @@ def record_rival_flight(
         _CACHE.pop(next(iter(_CACHE)))
     _CACHE[key] = flight
     return flight
+
+
+class Rival:
+    """The baseline racer of one race, behind one interface whether it is flown live or replayed.
+
+    In: ``RivalParams`` (``params.mode`` picks live or replay, see ``replays``), the world, drone and
+    controller parameters (to record a flight), and whether its flight is the same in every episode
+    (``fixed``). Per episode ``reset(track)`` gives its start ``(position, yaw)``. Per control step:
+    ``command(state, t)`` -> ``(command (4,), replay)``: the velocity setpoint and yaw rate for a live
+    rival, or ``(zeros, (flight, first physics step))`` for a replayed one (``RaceWorld.step`` moves it
+    along the flight); then ``advance(result, t0, t, hit_gate)`` counts its gates and laps and says
+    whether its flight is over (the env then parks it). ``progress``: ``gates_passed``, ``lap_times``.
+    """
+
+    def __init__(self, params: RivalParams, world: WorldParams, drone: QuadrotorParams, gains: ControllerGains,
+                 fixed: bool):
+        if params.mode == "replay" and not fixed:
+            raise ValueError("rival.mode=replay needs a fixed track: no gate jitter, no per-episode tracks, no wind")
+        self.params, self._world, self._drone, self._gains = params, world, drone, gains
+        self.replays = params.mode == "replay" or (params.mode == "auto" and fixed)
+        self.flight: RivalFlight | None = None
+        self.pilot: SplinePilot | None = None
+        self.progress: RaceProgress | ReplayedProgress | None = None
+        self._paths: dict[tuple, object] = {}
+        self._step = 0
+
+    def reset(self, track: Track) -> tuple[np.ndarray, float]:
+        p = self.params
+        start, yaw = rival_start(track, p.start_offset)
+        self._step = 0
+        if self.replays:
+            self.flight = record_rival_flight(self._world, self._drone, self._gains, track, p)
+            self.progress = ReplayedProgress(self.flight.pass_times, self.flight.lap_times, len(track.gates))
+            return start, yaw
+        self.progress = RaceProgress(track, p.laps, 1.0 / self._world.physics_hz)
+        key = (track, tuple(start), p.laps)
+        if key not in self._paths:
+            self._paths = {key: baseline_path(track, start, yaw, p.laps, p)}  # keep the latest only
+        self.pilot = SplinePilot(self._paths[key], p)
+        return start, yaw
+
+    def command(self, state, t: float) -> tuple[np.ndarray, tuple | None]:
+        if self.replays:
+            return np.zeros(4), (self.flight, self._step)
+        velocity, yaw_rate = self.pilot.command(state, t)
+        return np.array([*velocity, yaw_rate]), None
+
+    def advance(self, result, t0: float, t: float, hit_gate) -> bool:
+        """After a control period (``result``: the world's ``StepResult``, from sim time ``t0`` to ``t``);
+        ``hit_gate()`` asks the world whether a live rival touches a gate. True: its flight is over."""
+        self._step += result.substeps_run
+        if self.replays:
+            self.progress.advance(t)
+            return self._step >= self.flight.steps - 1
+        self.progress.update(result.rival_positions, t0)
+        return hit_gate() or t >= self.pilot.done_time
+
+    def reference_lap(self, track: Track) -> float:
+        """Its first lap on ``track`` flown alone from its start (NaN if it hits a gate first)."""
+        if self.progress is not None and self.progress.lap_times:
+            return float(self.progress.lap_times[0])
+        flight = record_rival_flight(self._world, self._drone, self._gains, track, self.params)
+        return float(flight.lap_times[0]) if flight.lap_times else math.nan

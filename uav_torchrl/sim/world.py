@@ -87,8 +87,9 @@ class RaceWorld:
 
     ``spacing``: metres between env cells (see the module docstring).
 
-    Drone ``k`` of env ``e`` has the global index ``e * drones_per_env + k`` in the state arrays ``pos``
-    (world frame), ``quat``, ``rot`` (row-major), ``vel`` and ``omega`` (world frame), all (D, ...).
+    Drone ``k`` of env ``e`` has the global index ``e * drones_per_env + k`` in the state arrays: ``state``
+    (D, 13) rows, viewed as ``pos`` (world frame), ``quat``, ``vel`` and ``omega`` (world frame), and ``rot``
+    (D, 9) row-major.
     """
 
     def __init__(self, params: WorldParams, drone: QuadrotorParams, gains: ControllerGains, lidar: LidarParams,
@@ -110,6 +111,7 @@ class RaceWorld:
                                             physicsClientId=c)
         cell, columns = np.arange(num_envs), math.ceil(math.sqrt(num_envs))
         self.origins = np.stack([spacing * (cell % columns), spacing * (cell // columns), np.zeros(num_envs)], axis=1)
+        self._origins = [tuple(o) for o in self.origins.tolist()]  # Python floats: PyBullet takes them fastest
         count = num_envs * self.drones_per_env
         colours = [(0.9, 0.2, 0.1, 1), (0.1, 0.3, 0.9, 1)]
         self.body_ids = [create_drone_body(c, drone, self.origins[d // self.drones_per_env] + (0, 0, 1),
@@ -117,14 +119,16 @@ class RaceWorld:
         self.env_of = np.arange(count) // self.drones_per_env
         self.rotors = Rotors(drone, self.physics_dt, count)
         self.controller = CascadedController(drone, gains, self.physics_dt, count)
-        self.pos = self.origins[self.env_of] + (0.0, 0.0, 1.0)
-        self.quat = np.tile([0.0, 0.0, 0.0, 1.0], (count, 1))
+        # one row per drone as PyBullet reports it: position, quaternion, velocity, angular velocity (world)
+        self.state = np.zeros((count, 13))
+        self.pos, self.quat, self.vel, self.omega = (self.state[:, a:b] for a, b in ((0, 3), (3, 7), (7, 10), (10, 13)))
+        self.pos[:] = self.origins[self.env_of] + (0.0, 0.0, 1.0)
+        self.quat[:, 3] = 1.0
         self.rot = rotation_matrices(self.quat)
-        self.vel = np.zeros((count, 3))
-        self.omega = np.zeros((count, 3))
+        self._state_cache: dict[int, DroneState] = {}  # emptied whenever the state arrays change
         self.active = np.ones(count, bool)
         lib = FLIGHT.get()  # None: the numpy path (no compiler, or UAV_TORCHRL_NATIVE=0)
-        self._kernel = lib and FlightKernel(lib, self.controller, self.rotors, self.rot, self.vel, self.omega, self.quat)
+        self._kernel = lib and FlightKernel(lib, self.controller, self.rotors, self.rot, self.state)
         self.airborne = np.zeros(num_envs, bool)
         self.spawn_z = np.zeros(num_envs)
         self.gust = np.zeros((count, 3))
@@ -197,16 +201,22 @@ class RaceWorld:
 
     # ---- drones -------------------------------------------------------------------------------
     def drone_state(self, d: int) -> DroneState:
-        """Drone ``d``'s state in its env's local frame."""
-        pos = self.pos[d] - self.origins[self.env_of[d]]
-        return DroneState(tuple(pos.tolist()), tuple(self.quat[d].tolist()), tuple(self.rot[d].tolist()),
-                          tuple(self.vel[d].tolist()), tuple(self.omega[d].tolist()))
+        """Drone ``d``'s state in its env's local frame (built once per change of the state arrays)."""
+        state = self._state_cache.get(d)
+        if state is None:
+            row = self.state[d].tolist()
+            ox, oy, oz = self._origins[self.env_of[d]]
+            pos = (row[0] - ox, row[1] - oy, row[2] - oz)
+            state = DroneState(pos, tuple(row[3:7]), tuple(self.rot[d].tolist()), tuple(row[7:10]), tuple(row[10:13]))
+            self._state_cache[d] = state
+        return state
 
     def _place(self, d: int, pos_world, quat, vel, omega) -> None:
         pb.resetBasePositionAndOrientation(self.body_ids[d], list(pos_world), list(quat), physicsClientId=self.client)
         pb.resetBaseVelocity(self.body_ids[d], list(vel), list(omega), physicsClientId=self.client)
         self.pos[d], self.quat[d], self.vel[d], self.omega[d] = pos_world, quat, vel, omega
         self.rot[d] = rotation_matrices(self.quat[d : d + 1])[0]
+        self._state_cache.clear()
 
     def reset_drone(self, e: int, k: int, pos, yaw: float, spinning: bool) -> None:
         d = e * self.drones_per_env + k
@@ -269,19 +279,20 @@ class RaceWorld:
         """
         dt = 1.0 / self.params.control_hz
         p = self.drone_params
+        margin = 0.5 * p.thrust_to_weight * 9.81 * dt * dt + p.collision_radius + 0.05
         agents = envs * self.drones_per_env
-
-        def reach(d):
-            return np.linalg.norm(self.vel[d], axis=1) * dt + 0.5 * p.thrust_to_weight * 9.81 * dt * dt + p.collision_radius + 0.05
-
-        r = reach(agents)
+        vel = self.vel[agents]
+        r = np.sqrt(np.einsum("ij,ij->i", vel, vel)) * dt + margin
         pos = self.pos[agents] - self.origins[envs]
         rival = np.zeros(len(envs), bool)
         if self.drones_per_env > 1:
             rivals = agents + 1
-            rival = self.active[rivals] & (np.linalg.norm(self.pos[agents] - self.pos[rivals], axis=1) < r + reach(rivals))
+            gap, rv = self.pos[agents] - self.pos[rivals], self.vel[rivals]
+            reach = np.sqrt(np.einsum("ij,ij->i", rv, rv)) * dt + margin
+            rival = self.active[rivals] & (np.einsum("ij,ij->i", gap, gap) < (r + reach) ** 2)
         ground = self.airborne[envs] & (pos[:, 2] - r < 0.0)
-        gates = np.min(np.linalg.norm(self._gate_centres[envs] - pos[:, None], axis=2), axis=1) < r + self._gate_radius[envs]
+        to_gates = self._gate_centres[envs] - pos[:, None]
+        gates = np.einsum("egi,egi->eg", to_gates, to_gates).min(axis=1) < (r + self._gate_radius[envs]) ** 2
         return rival | ground | gates, rival
 
     def _agent_contact(self, e: int) -> int | None:
@@ -291,9 +302,9 @@ class RaceWorld:
             return self.label_of(contact[2])
         return None
 
-    def _read(self, idx: np.ndarray, bodies: list[int], bound: tuple | None = None) -> None:
-        """Refresh the state arrays of drones ``idx`` (PyBullet bodies ``bodies``; ``bound``: the flight
-        kernel's binding of them, if any) from PyBullet, in one (M, 13) conversion."""
+    def _read(self, idx, bodies: list[int], bound: tuple | None = None) -> None:
+        """Refresh the state rows of drones ``idx`` (an index array or a slice; PyBullet bodies ``bodies``;
+        ``bound``: the flight kernel's binding of them, if any) from PyBullet, in one (M, 13) conversion."""
         if not bodies:
             return
         c, pose, velocity = self.client, pb.getBasePositionAndOrientation, pb.getBaseVelocity
@@ -302,8 +313,8 @@ class RaceWorld:
             p, q = pose(b, physicsClientId=c)
             v, w = velocity(b, physicsClientId=c)
             rows.append(p + q + v + w)
-        state = np.array(rows)
-        self.pos[idx], self.quat[idx], self.vel[idx], self.omega[idx] = state[:, :3], state[:, 3:7], state[:, 7:10], state[:, 10:]
+        self.state[idx] = rows
+        self._state_cache.clear()
         if bound is not None:
             self._kernel.rotations(bound)
         else:
@@ -360,27 +371,32 @@ class RaceWorld:
             idx = drones[sel]
             cmd = flat_commands[sel]
             bound = self._kernel.bind(idx, cmd) if self._kernel is not None else None
-            return idx, idx.tolist(), [bodies[d] for d in idx.tolist()], cmd, bound
+            bodies_flown = [bodies[d] for d in idx.tolist()]
+            first, count = (int(idx[0]), len(idx)) if len(idx) else (0, 0)
+            rows = slice(first, first + count) if count and int(idx[-1]) == first + count - 1 else idx
+            return idx, rows, bodies_flown, cmd, bound
 
-        idx, idx_list, idx_bodies, cmd, bound = flying()
+        idx, rows, idx_bodies, cmd, bound = flying()
+        all_drones = slice(None) if n == self.num_envs else drones
+        step_simulation = pb.stepSimulation
         for k in range(k_sub):
-            if idx_list:
+            if idx_bodies:
                 if bound is not None:
-                    force, torque = self._kernel.wrench(bound)
+                    out = self._kernel.wrench(bound)
                 else:
                     rpm = self.controller.compute(idx, self.rot[idx], self.vel[idx], self.omega[idx], cmd[:, :3], cmd[:, 3])
-                    force, torque = self.rotors.wrench(idx, rpm, self.rot[idx], self.vel[idx])
+                    out = np.hstack([*self.rotors.wrench(idx, rpm, self.rot[idx], self.vel[idx]), self.pos[idx]])
                 # WORLD_FRAME for both: PyBullet's LINK_FRAME torque on a base link is applied in the world frame
-                for b, f, t, p in zip(idx_bodies, force.tolist(), torque.tolist(), self.pos[idx].tolist()):
-                    apply_force(b, -1, f, p, world_frame, physicsClientId=c)
-                    apply_torque(b, -1, t, world_frame, physicsClientId=c)
+                for b, row in zip(idx_bodies, out.tolist()):
+                    apply_force(b, -1, row[:3], row[6:], world_frame, physicsClientId=c)
+                    apply_torque(b, -1, row[3:6], world_frame, physicsClientId=c)
             for j in teleport:
                 if running[j]:
                     flight, first = replays[j]
                     self._teleport(int(envs[j]), flight, first + k)
-            pb.stepSimulation(physicsClientId=c)
-            self._read(idx, idx_bodies, bound)
-            paths[k + 1] = self.pos[drones]
+            step_simulation(physicsClientId=c)
+            self._read(rows, idx_bodies, bound)
+            paths[k + 1] = self.pos[all_drones]
             if frozen:
                 for j in frozen:
                     paths[k + 1, j * per:(j + 1) * per] = paths[k, j * per:(j + 1) * per]
@@ -400,7 +416,7 @@ class RaceWorld:
             if hit:
                 if not running.any():
                     break
-                idx, idx_list, idx_bodies, cmd, bound = flying()
+                idx, rows, idx_bodies, cmd, bound = flying()
         for states in frozen.values():  # the env as it was at the contact, for the LiDAR and the next step
             for d, pos, quat, vel, omega in states:
                 self._place(d, np.asarray(pos), quat, vel, omega)
@@ -423,7 +439,7 @@ class RaceWorld:
 
     def _teleport(self, e: int, flight, index: int) -> None:
         pos, quat, vel, omega = flight.pose(index)
-        ox, oy, oz = self.origins[e]
+        ox, oy, oz = self._origins[e]
         body = self.body_ids[e * self.drones_per_env + 1]
         pb.resetBasePositionAndOrientation(body, (pos[0] + ox, pos[1] + oy, pos[2] + oz), quat, physicsClientId=self.client)
         pb.resetBaseVelocity(body, vel, omega, physicsClientId=self.client)
@@ -433,6 +449,7 @@ class RaceWorld:
         d = e * self.drones_per_env + 1
         self.pos[d], self.quat[d], self.vel[d], self.omega[d] = np.add(pos, self.origins[e]), quat, vel, omega
         self.rot[d] = np.asarray(pb.getMatrixFromQuaternion(quat))
+        self._state_cache.clear()
 
     def rival_hit_gate(self, e: int) -> bool:
         d = e * self.drones_per_env + 1
@@ -481,7 +498,7 @@ class RaceWorld:
 class WorldSlot:
     """One env of a ``RaceWorld``, with the interface of a world of one race (what ``GateRaceEnv`` uses).
 
-    ``states[k]`` is drone ``k``'s ``DroneState`` (local frame), ``active[k]`` whether it races. ``step``
+    ``state(k)`` is drone ``k``'s ``DroneState`` (local frame), ``active[k]`` whether it races. ``step``
     runs one control period of this env alone (only for a world of one env: in a batch the batch steps).
     """
 
@@ -490,10 +507,6 @@ class WorldSlot:
         self.params, self.physics_dt, self.client = world.params, world.physics_dt, world.client
         self.num_drones = world.drones_per_env
         self.first = e * world.drones_per_env
-
-    @property
-    def states(self) -> list[DroneState]:
-        return [self.world.drone_state(self.first + k) for k in range(self.num_drones)]
 
     def state(self, k: int = 0) -> DroneState:
         return self.world.drone_state(self.first + k)
