@@ -109,3 +109,18 @@ def test_every_experiment_preset_composes_into_a_valid_training_config():
     curriculum = configs["random_tracks"]
     assert curriculum.track["name"] == "random" and curriculum.track["generator"]["per_episode"]
     assert curriculum.algo.warm_start.frames > 0  # the default recipe, on procedural tracks
+
+
+def test_the_same_uav_eval_command_twice_gives_identical_episode_rows(tmp_path):
+    """A checkpoint (the full chain, LiDAR noise, start and gate jitter, the rival): run to run, the
+    per-episode rows are the same bit for bit."""
+    checkpoint = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_soccer_easy.pt"
+    rows = []
+    for name in ("a", "b"):
+        proc = run_cli("uav_torchrl.cli.eval", f"checkpoint={checkpoint}", "episodes=2", "plot=false",
+                       "env.start_jitter.position_m=0.5", "env.gate_jitter.position_m=0.3", f"hydra.run.dir={tmp_path / name}",
+                       cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        rows.append(json.loads((tmp_path / name / "eval.json").read_text())["per_episode"])
+    assert rows[0] == rows[1] and len(rows[0]) == 2
+    assert rows[0][0]["seed"] != rows[0][1]["seed"] and rows[0][0]["steps"] > 50

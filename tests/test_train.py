@@ -263,3 +263,20 @@ def test_training_on_batched_envs_collects_n_races_per_process_and_evaluates_the
     recorded = uav_train(*tiny(tmp_path / "rec", 512, "collector.envs_per_worker=4", "train.record_every_episodes=1"),
                          cwd=tmp_path)
     assert recorded.returncode == 2 and "records one unbatched env" in recorded.stderr
+
+
+def test_the_same_seed_with_collector_sync_gives_the_same_first_batches(tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        proc = uav_train(*tiny(out, 512), cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        lines = (out / "metrics.csv").read_text().splitlines()
+        header = lines[0].split(",")
+        timed = {i for i, h in enumerate(header) if h in ("fps", "time_s", "wall_s")}
+        runs.append(([[v for i, v in enumerate(line.split(",")) if i not in timed] for line in lines[1:]],
+                     load_checkpoint(out / "checkpoints" / "final.pt")["actor"]))
+    (rows_a, actor_a), (rows_b, actor_b) = runs
+    assert len(rows_a) == 2 and rows_a == rows_b  # both batches: losses, returns, evaluations
+    for key in actor_a:
+        assert torch.equal(actor_a[key], actor_b[key]), key
