@@ -55,16 +55,24 @@ def test_baseline_beside_the_rival_collides_at_its_limits_and_laps_when_faster(t
 
 
 def test_bad_overrides_fail_before_any_work(tmp_path):
+    from uav_torchrl.cli.eval import main
+
+    from .cli_in_process import run_main
+
     bad_value = run_cli("uav_torchrl.cli.eval", "env.spawn=sideways", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
-    assert bad_value.returncode == 2 and "env.spawn must be one of" in bad_value.stderr
-    bad_key = run_cli("uav_torchrl.cli.eval", "env.not_a_key=1", f"hydra.run.dir={tmp_path / 'b'}", cwd=tmp_path)
-    assert bad_key.returncode != 0 and "not_a_key" in bad_key.stderr
-    bad_type = run_cli("uav_torchrl.cli.eval", "episodes=many", f"hydra.run.dir={tmp_path / 'c'}", cwd=tmp_path)
-    assert bad_type.returncode != 0 and "episodes" in bad_type.stderr
-    bad_track = run_cli("uav_torchrl.cli.eval", "env.track_file=/no/such.yaml", f"hydra.run.dir={tmp_path / 'd'}", cwd=tmp_path)
-    assert bad_track.returncode == 2 and "/no/such.yaml" in bad_track.stderr
-    bad_planner = run_cli("uav_torchrl.cli.eval", "baseline.tracking=sideways", f"hydra.run.dir={tmp_path / 'e'}", cwd=tmp_path)
-    assert bad_planner.returncode == 2 and "baseline.tracking must be one of" in bad_planner.stderr
+    assert bad_value.returncode == 2 and "env.spawn must be one of" in bad_value.stderr  # the real command line once
+    table = [  # (override, exit code, what stderr says); the same entry point, run in this process
+        ("env.not_a_key=1", 1, "not_a_key"),
+        ("episodes=many", 1, "episodes"),
+        ("episodes=0", 2, "episodes must be >= 1, got 0"),
+        ("env.track_file=/no/such.yaml", 2, "/no/such.yaml"),
+        ("baseline.tracking=sideways", 2, "baseline.tracking must be one of"),
+        ("checkpoint=/no/such.pt", 2, "does not exist"),
+    ]
+    for i, (override, code, message) in enumerate(table):
+        got, err = run_main(main, override, f"hydra.run.dir={tmp_path / str(i)}")
+        assert got == code and message in err, (override, got, err[-500:])
+        assert not (tmp_path / str(i) / "eval.json").exists()
     assert not (tmp_path / "a" / "eval.json").exists()
 
 

@@ -60,6 +60,14 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path):
     s = load_checkpoint(straight_dir / "checkpoints" / "final.pt")["actor"]
     for k in s:
         torch.testing.assert_close(r[k], s[k])
+    # determinism: the same seed with collector=sync gives the same first batches, run to run (every
+    # column of metrics.csv but the frame rate: losses, returns, gates)
+    def rows(run: Path, n: int) -> list[list[str]]:
+        lines = (run / "metrics.csv").read_text().splitlines()
+        fps = lines[0].split(",").index("fps")
+        return [[v for i, v in enumerate(line.split(",")) if i != fps] for line in lines[1:n + 1]]
+
+    assert rows(out, 2) == rows(straight_dir, 2) and len(rows(out, 2)) == 2
 
     # the trained checkpoint evaluates through uav-eval, against the baseline fields of eval.json
     ev_dir = tmp_path / "eval"
@@ -80,19 +88,24 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path):
 
 
 def test_bad_overrides_fail_clearly(tmp_path):
-    neg = uav_train("algo.lr=-1", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
+    from uav_torchrl.cli.train import main
+
+    from .cli_in_process import run_main
+
+    neg = uav_train("algo.lr=-1", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)  # the real command line once
     assert neg.returncode == 2 and "algo.lr must be > 0" in neg.stderr
-    unknown = uav_train("algo.learning_rate=1", f"hydra.run.dir={tmp_path / 'b'}", cwd=tmp_path)
-    assert unknown.returncode != 0 and "learning_rate" in unknown.stderr
-    kind = uav_train("collector.kind=gpu", f"hydra.run.dir={tmp_path / 'c'}", cwd=tmp_path)
-    assert kind.returncode == 2 and "collector.kind must be one of" in kind.stderr
-    missing = uav_train(f"resume={tmp_path / 'nope.pt'}", f"hydra.run.dir={tmp_path / 'd'}", cwd=tmp_path)
-    assert missing.returncode == 2 and "does not exist" in missing.stderr
-    eval_env = uav_train("train.eval_env={spawn: sky}", f"hydra.run.dir={tmp_path / 'e'}", cwd=tmp_path)
-    assert eval_env.returncode == 2 and "env.spawn must be one of" in eval_env.stderr
-    frozen_random = uav_train("model=pointnet", "model.encoder.pretrained=null", f"hydra.run.dir={tmp_path / 'f'}",
-                              cwd=tmp_path)
-    assert frozen_random.returncode == 2 and "model.encoder.freeze=true needs" in frozen_random.stderr
+    table = [  # (overrides, exit code, what stderr says); the same entry point, run in this process
+        (["algo.learning_rate=1"], 1, "learning_rate"),
+        (["collector.kind=gpu"], 2, "collector.kind must be one of"),
+        ([f"resume={tmp_path / 'nope.pt'}"], 2, "does not exist"),
+        (["train.eval_env={spawn: sky}"], 2, "env.spawn must be one of"),
+        (["model=pointnet", "model.encoder.pretrained=null"], 2, "model.encoder.freeze=true needs"),
+        (["collector.envs_per_worker=3", "collector.frames_per_batch=256"], 2, "multiple of the envs it collects from"),
+    ]
+    for i, (overrides, code, message) in enumerate(table):
+        got, err = run_main(main, *overrides, f"hydra.run.dir={tmp_path / str(i)}")
+        assert got == code and message in err, (overrides, got, err[-500:])
+        assert not (tmp_path / str(i) / "checkpoints").exists()
 
 
 def test_two_job_multirun_completes(tmp_path):
@@ -258,25 +271,17 @@ def test_training_on_batched_envs_collects_n_races_per_process_and_evaluates_the
     last = dict(zip(header, rows[-1].split(",")))
     assert last["frames"] == "512" and last["eval/completion_rate"] != ""
     assert load_checkpoint(out / "checkpoints" / "final.pt")["frames"] == 512
-    bad = uav_train(*tiny(tmp_path / "bad", 512, "collector.envs_per_worker=3"), cwd=tmp_path)
-    assert bad.returncode == 2 and "multiple of the envs it collects from (3" in bad.stderr
-    recorded = uav_train(*tiny(tmp_path / "rec", 512, "collector.envs_per_worker=4", "train.record_every_episodes=1"),
-                         cwd=tmp_path)
-    assert recorded.returncode == 2 and "records one unbatched env" in recorded.stderr
 
 
-def test_the_same_seed_with_collector_sync_gives_the_same_first_batches(tmp_path):
-    runs = []
-    for name in ("a", "b"):
-        out = tmp_path / name
-        proc = uav_train(*tiny(out, 512), cwd=tmp_path)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        lines = (out / "metrics.csv").read_text().splitlines()
-        header = lines[0].split(",")
-        timed = {i for i, h in enumerate(header) if h in ("fps", "time_s", "wall_s")}
-        runs.append(([[v for i, v in enumerate(line.split(",")) if i not in timed] for line in lines[1:]],
-                     load_checkpoint(out / "checkpoints" / "final.pt")["actor"]))
-    (rows_a, actor_a), (rows_b, actor_b) = runs
-    assert len(rows_a) == 2 and rows_a == rows_b  # both batches: losses, returns, evaluations
-    for key in actor_a:
-        assert torch.equal(actor_a[key], actor_b[key]), key
+def test_batched_collection_settings_are_refused_clearly():
+    from uav_torchrl.algo.config import CollectorParams
+    from uav_torchrl.envs.torchrl_env import EnvFactory
+
+    with pytest.raises(ValueError, match=r"multiple of the envs it collects from \(3: collector.workers"):
+        CollectorParams(kind="sync", total_frames=512, frames_per_batch=256, envs_per_worker=3)
+    with pytest.raises(ValueError, match=r"multiple of the envs it collects from \(8"):
+        CollectorParams(kind="multi_sync", total_frames=512, frames_per_batch=260, workers=2, envs_per_worker=4)
+    with pytest.raises(ValueError, match="envs_per_worker must be >= 1, got 0"):
+        CollectorParams(envs_per_worker=0)
+    with pytest.raises(ValueError, match="records one unbatched env"):
+        EnvFactory({}, record=("episodes", 1), num_envs=4)
