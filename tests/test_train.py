@@ -116,6 +116,7 @@ def test_two_job_multirun_completes(tmp_path):
         assert json.loads((sweep / job / "summary.json").read_text())["frames"] == 256
 
 
+@pytest.mark.slow  # ~75 s: the largest test; make test-all runs it (every other training test still trains)
 def test_short_training_clearly_beats_a_random_policy(tmp_path):
     """~8k frames of state-only PPO on two gates straight ahead vs uniform random actions, same seeds."""
     import numpy as np
@@ -170,6 +171,7 @@ def test_parallel_multirun_with_the_joblib_launcher(tmp_path):
     assert all((sweep / job / "checkpoints" / "final.pt").is_file() for job in ("0", "1"))
 
 
+@pytest.mark.slow  # ~35 s, most of it starting Ray; make test-all runs it
 def test_ray_collector_against_a_local_ray_instance(tmp_path):
     pytest.importorskip("ray")
     out = tmp_path / "run"
