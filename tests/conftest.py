@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
+import os
 
-from uav_torchrl.envs.gate_race import GateRaceEnv
+# One math thread per process: pytest-xdist runs two workers, and most tests start CLI subprocesses (which
+# inherit this) on a 2-core machine; more threads only oversubscribe it.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from uav_torchrl.envs.gate_race import GateRaceEnv  # noqa: E402
 
 
 def straight_track(start=(0.0, 0.0, 2.0, 0.0), gates=((10.0, 0.0, 2.0, 0.0), (30.0, 0.0, 2.0, 0.0))) -> dict:

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from uav_torchrl.envs.config import CONF_DIR, EnvParams
@@ -38,6 +39,7 @@ def test_eval_baseline_completes_a_lap_of_soccer_easy(tmp_path):
     assert (out / "topdown.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow  # ~22 s: two evaluations; make test-all runs it
 def test_baseline_beside_the_rival_collides_at_its_limits_and_laps_when_faster(tmp_path):
     """With the rival on, the planner at the rival's own limits flies into it (they converge on gate 1 side
     by side); at the random-track teacher's 12 m/s / 8 m/s^2 it gets ahead and laps, timed against the rival."""

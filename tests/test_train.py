@@ -163,6 +163,7 @@ def test_multi_sync_collector_with_two_worker_processes(tmp_path):
     assert (out / "curves.png").is_file() and (out / "metrics.csv").read_text().count("\n") == 3
 
 
+@pytest.mark.slow  # ~23 s; test_two_job_multirun_completes covers multirun in the fast suite
 def test_parallel_multirun_with_the_joblib_launcher(tmp_path):
     sweep = tmp_path / "sweep"
     proc = uav_train("-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "seed=0,1",
