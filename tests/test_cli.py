@@ -134,3 +134,17 @@ def test_the_same_uav_eval_command_twice_gives_identical_episode_rows(tmp_path):
         rows.append(json.loads((tmp_path / name / "eval.json").read_text())["per_episode"])
     assert rows[0] == rows[1] and len(rows[0]) == 2
     assert rows[0][0]["seed"] != rows[0][1]["seed"] and rows[0][0]["steps"] > 50
+
+
+def test_uav_bench_refuses_bad_parts_and_batch_sizes_before_any_work(tmp_path):
+    from uav_torchrl.cli.bench import main
+
+    from .cli_in_process import run_main
+
+    for i, (override, message) in enumerate([("parts=[nope]", "unknown bench part(s) ['nope']"),
+                                             ("batch_sizes=[0,4]", "take integers >= 1, got [0]"),
+                                             ("collector_batch_sizes=[-2]", "take integers >= 1, got [-2]")]):
+        parts = [] if override.startswith("parts=") else ["parts=[batch]"]
+        code, err = run_main(main, *parts, override, f"hydra.run.dir={tmp_path / str(i)}")
+        assert code == 2 and message in err, (override, code, err[-300:])
+        assert not (tmp_path / str(i) / "bench.json").exists()
