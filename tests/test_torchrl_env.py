@@ -1,4 +1,4 @@
-"""The TorchRL side: DESIGN.md's keys and dtypes, spec checks, info metrics, ParallelEnv workers."""
+"""The TorchRL side: the keys of docs/interfaces.md and dtypes, spec checks, info metrics, ParallelEnv workers."""
 
 import pytest
 import torch

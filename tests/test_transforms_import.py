@@ -45,7 +45,7 @@ def test_modules_import_only_torch_tensordict_torchrl(path):
             assert not at_top, f"{path.name} imports {module} at module level"
         else:
             assert module in ALLOWED_TOP, f"{path.name} imports {module}"
-    assert len(path.read_text().splitlines()) <= 400, f"{path.name} is over 400 lines (DESIGN.md: split it)"
+    assert len(path.read_text().splitlines()) <= 400, f"{path.name} is over 400 lines (split it: one job per module)"
 
 
 @pytest.mark.parametrize(

@@ -1,5 +1,5 @@
 # @package _global_
-# The seed paper's PPO-PointNet hyperparameters (../shared/seed-paper.md, FACTS.md).
+# The seed paper's PPO-PointNet hyperparameters (its reference code's values; README, "The seed paper's ...").
 # Stated by the paper: clip 0.2, gamma 0.99, lr 1e-4 for actor and critic (one Adam here, same rate),
 # 40 epochs per update, an update every 2 x the episode step limit, a Gaussian policy whose std starts at
 # 0.6 and drops by 0.05 every 250k steps. How we read what it leaves open:

@@ -1,6 +1,6 @@
 # @package track
 # 12 gates on an ellipse (25 x 15 m) at 2 m, flown counter-clockwise; about 128 m a lap.
-# Schema: DESIGN.md (name, start, gates[x, y, z, yaw_deg, size]); yaw_deg = flight direction.
+# Schema: docs/interfaces.md (name, start, gates[x, y, z, yaw_deg, size]); yaw_deg = flight direction.
 name: soccer_easy
 start: {x: -8.0, y: -15.0, z: 0.1, yaw_deg: 0.0}
 gates:

@@ -1,6 +1,6 @@
 # @package track
 # 12 gates on a lobed loop with heights from 1.3 to 3.7 m and tighter turns.
-# Schema: DESIGN.md (name, start, gates[x, y, z, yaw_deg, size]); yaw_deg = flight direction.
+# Schema: docs/interfaces.md (name, start, gates[x, y, z, yaw_deg, size]); yaw_deg = flight direction.
 name: soccer_medium
 start: {x: -8.0, y: -25.6, z: 0.1, yaw_deg: -0.0}
 gates:

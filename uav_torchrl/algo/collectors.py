@@ -14,7 +14,7 @@ def make_collector(params: CollectorParams, make_env: Callable, policy, total_fr
     """A collector yielding batches of ``params.frames_per_batch`` frames, ``[..., T]`` with time last.
 
     ``make_env`` must be picklable for the multi-process kinds (``import torchrl`` forces ``spawn``).
-    Replay buffers are extended outside the collector (FACTS.md: passing one into Multi* can hang).
+    Replay buffers are extended outside the collector (passing one into Multi* can hang).
     """
     common = dict(
         frames_per_batch=params.frames_per_batch,

@@ -79,7 +79,7 @@ class TrackSource:
     """Where episodes get their track: a fixed track, or a seeded generator (``generator:`` key).
 
     ``spec`` is a ``Track``, a track name under ``conf/track/``, a path to a YAML file, or a mapping
-    (DESIGN.md's schema, or ``{name: random, generator: {per_episode: bool, n_gates: int, ...}}``).
+    (the schema of docs/interfaces.md, or ``{name: random, generator: {per_episode: bool, n_gates: int, ...}}``).
     """
 
     def __init__(self, spec: Any, track_file: str | None = None):

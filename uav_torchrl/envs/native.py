@@ -1,6 +1,6 @@
 """``GateRaceTorchEnv``: the gate race as a native TorchRL ``EnvBase`` around ``GateRaceEnv``.
 
-Out (per step, DESIGN.md's keys): ``("lidar", "points")`` (R, 3) float32, ``("lidar", "mask")`` (R,) bool,
+Out (per step, the keys of docs/interfaces.md): ``("lidar", "points")`` (R, 3) float32, ``("lidar", "mask")`` (R,) bool,
 ``"state"`` (S,) float32, ``("race", k)`` metrics read from ``info`` (``RACE_KEYS``), ``("reward_terms",
 name)`` float32 per reward term, with ``truth=True`` also ``("truth", "points")`` (R, 3) and
 ``("truth", "labels")`` (R,) int64; ``reward`` (1,), ``done``/``terminated``/``truncated`` (1,) bool.

@@ -1,4 +1,4 @@
-"""The flight-state vector of the observation (DESIGN.md's ``state`` key), in SI units, body frame."""
+"""The flight-state vector of the observation (``state`` key of docs/interfaces.md), in SI units, body frame."""
 
 from __future__ import annotations
 

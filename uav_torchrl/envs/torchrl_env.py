@@ -1,7 +1,7 @@
 """TorchRL factory of the gate race: ``make_torchrl_env(cfg)`` and ``ParallelEnv`` workers.
 
 The default backend is the native ``GateRaceTorchEnv`` (``envs/native.py``); ``backend="gym"`` wraps the
-same Gymnasium env with ``GymWrapper`` plus the transforms that restore DESIGN.md's keys (the wrapper
+same Gymnasium env with ``GymWrapper`` plus the transforms that restore the keys of docs/interfaces.md (the wrapper
 renames ``state`` to ``observation`` and delivers the mask as int8). ``uav-bench`` times both; the native
 one is faster. Either way ``StepCounter`` and ``RewardSum`` come last.
 """
@@ -63,7 +63,7 @@ def make_torchrl_env(
     cfg: Mapping, *, truth: bool = False, device: str | torch.device = "cpu", backend: str = "native", wrap=None,
     num_envs: int | None = None,
 ) -> TransformedEnv:
-    """The gate race as a TorchRL ``TransformedEnv`` with DESIGN.md's keys (see ``envs/native.py``).
+    """The gate race as a TorchRL ``TransformedEnv`` with the keys of docs/interfaces.md (see ``envs/native.py``).
 
     ``num_envs``: ``None`` (default) for one env of batch size ``()``; N for a ``GateRaceBatch`` of N races in
     one PyBullet world, batch size ``(N,)`` (the native backend only). ``wrap``: an optional callable applied

@@ -133,7 +133,7 @@ def _rot(yaw_deg: float) -> np.ndarray:
 
 
 def track_to_dict(track) -> dict:
-    """A ``Track`` as DESIGN.md's track mapping (``track_from_dict`` reads it back)."""
+    """A ``Track`` as the track mapping of docs/interfaces.md (``track_from_dict`` reads it back)."""
     x, y, z, yaw = track.start
     gates = [{"x": g.x, "y": g.y, "z": g.z, "yaw_deg": g.yaw_deg, "size": g.size} for g in track.gates]
     return {"name": track.name, "start": {"x": x, "y": y, "z": z, "yaw_deg": yaw}, "gates": gates}

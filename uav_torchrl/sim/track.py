@@ -1,6 +1,6 @@
 """Race tracks as data: gates in flying order, a start pose, validation, jitter and a random generator.
 
-A track file (YAML) follows DESIGN.md's schema; extra keys are kept in ``Track.extra``::
+A track file (YAML) follows the schema of docs/interfaces.md; extra keys are kept in ``Track.extra``::
 
     name: soccer_easy
     start: {x: 0.0, y: -30.0, z: 0.1, yaw_deg: 0.0}
@@ -92,7 +92,7 @@ def _fields(entry: Any, keys: tuple[str, ...], where: str, optional: Mapping[str
 
 
 def track_from_dict(data: Mapping[str, Any], source: str = "track", min_gate_spacing: float = 2.0) -> Track:
-    """Validate a track mapping (DESIGN.md schema) and build a ``Track``. Raises ``TrackError``."""
+    """Validate a track mapping (docs/interfaces.md schema) and build a ``Track``. Raises ``TrackError``."""
     if not isinstance(data, Mapping):
         raise TrackError(f"{source}: a track must be a mapping with keys name, start, gates; got {type(data).__name__}")
     missing = [k for k in ("name", "start", "gates") if k not in data]
