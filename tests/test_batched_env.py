@@ -159,7 +159,7 @@ def test_gymnasium_make_vec_gives_n_races_with_next_step_autoreset():
 
 def test_a_cast_over_more_rays_than_one_pybullet_batch_equals_the_per_env_casts():
     from uav_torchrl.envs.batch import GateRaceBatch
-    from uav_torchrl.sim.world import RAY_BATCH
+    from uav_torchrl.sim.ray_batch import RAY_BATCH
 
     batch = GateRaceBatch(24, env={"spawn": "random_segment"}, rival={"enabled": False})
     batch.reset(seed=0)

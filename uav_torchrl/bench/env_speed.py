@@ -42,21 +42,16 @@ def env_steps(env: GateRaceEnv, steps: int, seed: int) -> Callable[[], None]:
 def raw_floor(world, steps: int) -> Callable[[], None]:
     """Only PyBullet: ``substeps`` stepSimulation calls and one rayTestBatch of every env's rays per step
     (chunked as ``RaceWorld.cast`` chunks them), on a ``RaceWorld`` of any number of envs."""
-    from ..sim.world import RAY_BATCH
+    from ..sim.ray_batch import cast_segments
 
     client, substeps = world.client, world.params.substeps
-    agents = np.arange(world.num_envs) * world.drones_per_env
-    rot = world.rot[agents].reshape(-1, 3, 3)
-    start = (np.matmul(world._near, rot.transpose(0, 2, 1)) + world.pos[agents][:, None]).reshape(-1, 3)
-    end = (np.matmul(world._far, rot.transpose(0, 2, 1)) + world.pos[agents][:, None]).reshape(-1, 3)
-    threads = 1 if len(start) <= 1024 else 0
+    start, end = world.ray_segments(np.arange(world.num_envs))
 
     def run() -> None:
         for _ in range(steps):
             for _ in range(substeps):
                 pb.stepSimulation(physicsClientId=client)
-            for i in range(0, len(start), RAY_BATCH):
-                pb.rayTestBatch(start[i:i + RAY_BATCH], end[i:i + RAY_BATCH], numThreads=threads, physicsClientId=client)
+            cast_segments(client, start, end)
 
     return run
 

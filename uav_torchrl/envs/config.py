@@ -11,7 +11,7 @@ import numpy as np
 from ..sim.controller import ControllerGains
 from ..sim.quadrotor import QuadrotorParams
 from ..sim.track import Track, TrackError, load_track, random_track, track_from_dict
-from ..sim.world import WorldParams
+from ..sim.world_params import WorldParams
 
 SPAWNS = ("start", "random_segment", "mixed")
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"

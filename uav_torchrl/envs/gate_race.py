@@ -56,7 +56,9 @@ from ..sim.race import RaceProgress
 from ..sim.rival import RivalParams
 from ..sim.rival_flight import Rival
 from ..sim.track import Track, jitter_track
-from ..sim.world import RaceWorld, StepResult, WorldSlot
+from ..sim.world import RaceWorld
+from ..sim.world_params import StepResult
+from ..sim.world_slot import WorldSlot
 from .config import EnvParams, TrackSource
 from .observation import state_vector
 from .reward import TERMS, RewardParams, frame_proximity, reward_terms

@@ -22,7 +22,8 @@ from .quadrotor import QuadrotorParams
 from .race import RaceProgress, ReplayedProgress
 from .rival import RivalParams, SplinePilot, baseline_path, rival_start
 from .track import Track
-from .world import RaceWorld, WorldParams
+from .world import RaceWorld
+from .world_params import WorldParams
 
 RIVAL_MODES = ("auto", "live", "replay")
 

@@ -19,67 +19,22 @@ the race logic (``envs/gate_race.py``) uses.
 
 from __future__ import annotations
 
-import gc
 import math
-from dataclasses import dataclass, field
-from operator import itemgetter
-from typing import NamedTuple
 
 import numpy as np
 import pybullet as pb
 
 from .controller import CascadedController, ControllerGains
-from .native import FLIGHT, FlightKernel
 from .lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LABEL_NONE, LidarParams, ray_directions
 from .quadrotor import DroneState, QuadrotorParams, Rotors, create_drone_body, rotation_matrices
+from .native import FLIGHT, FlightKernel
+from .ray_batch import cast_segments, ray_segments
+from .reach import may_touch
 from .track import Track
+from .wind import Gusts
+from .world_params import StepResult, WorldParams
 
-_first, _third = itemgetter(0), itemgetter(2)  # a ray hit's body id and hit fraction
-RAY_BATCH = pb.MAX_RAY_INTERSECTION_BATCH_SIZE - 1  # one fewer: a full batch was reported to drop a ray
 PARK_LOCAL = (0.0, 0.0, -50.0)  # where a drone that left the race waits: under its cell's ground, out of every ray
-
-
-@dataclass
-class WindParams:
-    """Steady wind plus gusts (an Ornstein-Uhlenbeck process per axis), off by default."""
-
-    enabled: bool = False
-    steady: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, world frame
-    gust_sigma: float = 1.0  # m/s, stationary std of the gusts
-    gust_time_constant: float = 2.0  # s
-
-
-@dataclass
-class WorldParams:
-    """Simulation rates and static geometry."""
-
-    physics_hz: int = 240
-    control_hz: int = 20
-    field_size: tuple[float, float] = (105.0, 68.0)  # football pitch, m
-    gate_bar_width: float = 0.15  # m, frame bar cross-section in the gate plane
-    gate_depth: float = 0.15  # m, frame thickness along the flight direction
-    takeoff_height: float = 0.5  # m above spawn: ground contact counts as a crash once this was reached
-    wind: WindParams = field(default_factory=WindParams)
-
-    def __post_init__(self) -> None:
-        if self.physics_hz <= 0 or self.control_hz <= 0 or self.physics_hz % self.control_hz:
-            raise ValueError(
-                f"physics_hz ({self.physics_hz}) must be a positive multiple of control_hz ({self.control_hz})"
-            )
-
-    @property
-    def substeps(self) -> int:
-        return self.physics_hz // self.control_hz
-
-
-class StepResult(NamedTuple):
-    """One env's control period: positions at every physics substep boundary ((K+1, 3) per drone, local
-    frame) and the agent's first contact."""
-
-    agent_positions: np.ndarray
-    rival_positions: np.ndarray | None
-    contact: int | None  # label of what the agent hit (LABEL_GATE, LABEL_DRONE, LABEL_BACKGROUND), or None
-    substeps_run: int
 
 
 class RaceWorld:
@@ -131,13 +86,13 @@ class RaceWorld:
         self._kernel = lib and FlightKernel(lib, self.controller, self.rotors, self.rot, self.state)
         self.airborne = np.zeros(num_envs, bool)
         self.spawn_z = np.zeros(num_envs)
-        self.gust = np.zeros((count, 3))
+        self.wind = Gusts(params.wind, self.rotors.wind, self.drones_per_env)
         self.gate_ids: list[list[int]] = [[] for _ in range(num_envs)]
         self._gate_shape_size: list[float | None] = [None] * num_envs
         self._gate_shapes: dict[float, int] = {}
         self.tracks: list[Track | None] = [None] * num_envs
-        self._gate_centres = np.full((num_envs, 1, 3), np.inf)  # padded with inf for tracks of fewer gates
-        self._gate_radius = np.zeros(num_envs)
+        self.gate_centres = np.full((num_envs, 1, 3), np.inf)  # padded with inf for tracks of fewer gates
+        self.gate_radius = np.zeros(num_envs)
         self._dirs = ray_directions(lidar)
         self._near, self._far = self._dirs * lidar.range_min, self._dirs * lidar.range_max
         self._dirs32 = self._dirs.astype(np.float32)
@@ -175,13 +130,13 @@ class RaceWorld:
             pb.resetBasePositionAndOrientation(gid, [g.x + ox, g.y + oy, g.z + oz], quat, physicsClientId=c)
         self.tracks[e] = track
         centres = track.centres
-        if centres.shape[0] > self._gate_centres.shape[1]:
-            pad = np.full((self.num_envs, centres.shape[0] - self._gate_centres.shape[1], 3), np.inf)
-            self._gate_centres = np.concatenate([self._gate_centres, pad], axis=1)
-        self._gate_centres[e] = np.inf
-        self._gate_centres[e, : centres.shape[0]] = centres
+        if centres.shape[0] > self.gate_centres.shape[1]:
+            pad = np.full((self.num_envs, centres.shape[0] - self.gate_centres.shape[1], 3), np.inf)
+            self.gate_centres = np.concatenate([self.gate_centres, pad], axis=1)
+        self.gate_centres[e] = np.inf
+        self.gate_centres[e, : centres.shape[0]] = centres
         w = self.params.gate_bar_width
-        self._gate_radius[e] = max(math.hypot(g.size / 2 + w, g.size / 2 + w) for g in track.gates) + self.params.gate_depth
+        self.gate_radius[e] = max(math.hypot(g.size / 2 + w, g.size / 2 + w) for g in track.gates) + self.params.gate_depth
 
     def _relabel(self) -> None:
         """The LiDAR's body id -> label table (index -1, PyBullet's "no hit", gives LABEL_NONE)."""
@@ -196,7 +151,10 @@ class RaceWorld:
     def label_of(self, body: int) -> int:
         return int(self._labels[body]) if 0 <= body < len(self._labels) - 1 else LABEL_BACKGROUND
 
-    def slot(self, e: int) -> WorldSlot:
+    def slot(self, e: int):
+        """Env ``e``'s ``WorldSlot`` (``sim/world_slot.py``)."""
+        from .world_slot import WorldSlot
+
         return WorldSlot(self, e)
 
     # ---- drones -------------------------------------------------------------------------------
@@ -246,55 +204,10 @@ class RaceWorld:
                 pb.changeDynamics(self.body_ids[d], -1, localInertiaDiagonal=list(p.inertia), physicsClientId=self.client)
                 self.active[d] = True
 
-    # ---- wind ---------------------------------------------------------------------------------
-    def _drones(self, e: int) -> slice:
-        return slice(e * self.drones_per_env, (e + 1) * self.drones_per_env)
-
     def reset_wind(self, e: int, rng: np.random.Generator) -> None:
-        wind, drones = self.params.wind, self._drones(e)
-        self.gust[drones] = rng.normal(0.0, wind.gust_sigma, (self.drones_per_env, 3)) if wind.enabled else 0.0
-        self._apply_wind(drones)
-
-    def _apply_wind(self, drones: slice) -> None:
-        wind = self.params.wind
-        self.rotors.wind[drones] = (np.asarray(wind.steady, float) + self.gust[drones]) if wind.enabled else 0.0
-
-    def _advance_gusts(self, e: int, rng: np.random.Generator, dt: float) -> None:
-        wind = self.params.wind
-        if not wind.enabled or wind.gust_sigma <= 0:
-            return
-        a, drones = math.exp(-dt / wind.gust_time_constant), self._drones(e)
-        self.gust[drones] = a * self.gust[drones] + wind.gust_sigma * math.sqrt(1 - a * a) * rng.standard_normal(
-            (self.drones_per_env, 3))
-        self._apply_wind(drones)
+        self.wind.reset(e, rng)
 
     # ---- stepping -----------------------------------------------------------------------------
-    def _may_touch(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per env of ``envs``: can its agent touch anything / its rival within one control period?
-
-        Contact queries are skipped where the agent cannot touch anything, and a replayed rival that it
-        cannot reach is placed once per period (for the LiDAR) instead of at every substep. Conservative: the
-        agent's reach is its speed plus full-thrust acceleration over the period plus its body radius, and
-        each obstacle's bounding sphere is tested (the rival's with its own reach).
-        """
-        dt = 1.0 / self.params.control_hz
-        p = self.drone_params
-        margin = 0.5 * p.thrust_to_weight * 9.81 * dt * dt + p.collision_radius + 0.05
-        agents = envs * self.drones_per_env
-        vel = self.vel[agents]
-        r = np.sqrt(np.einsum("ij,ij->i", vel, vel)) * dt + margin
-        pos = self.pos[agents] - self.origins[envs]
-        rival = np.zeros(len(envs), bool)
-        if self.drones_per_env > 1:
-            rivals = agents + 1
-            gap, rv = self.pos[agents] - self.pos[rivals], self.vel[rivals]
-            reach = np.sqrt(np.einsum("ij,ij->i", rv, rv)) * dt + margin
-            rival = self.active[rivals] & (np.einsum("ij,ij->i", gap, gap) < (r + reach) ** 2)
-        ground = self.airborne[envs] & (pos[:, 2] - r < 0.0)
-        to_gates = self._gate_centres[envs] - pos[:, None]
-        gates = np.einsum("egi,egi->eg", to_gates, to_gates).min(axis=1) < (r + self._gate_radius[envs]) ** 2
-        return rival | ground | gates, rival
-
     def _agent_contact(self, e: int) -> int | None:
         for contact in pb.getContactPoints(bodyA=self.body_ids[e * self.drones_per_env], physicsClientId=self.client):
             if contact[2] == self.ground_id and not self.airborne[e]:
@@ -343,13 +256,13 @@ class RaceWorld:
             dt = 1.0 / self.params.control_hz
             for e, rng in zip(envs, rngs):
                 if rng is not None:
-                    self._advance_gusts(int(e), rng, dt)
+                    self.wind.advance(int(e), rng, dt)
         drones = (envs[:, None] * per + np.arange(per)).ravel()
         replayed = np.zeros((n, per), bool)
         if per > 1:
             replayed[:, 1] = [r is not None for r in replays]
         flown = self.active[drones] & ~replayed.ravel()
-        check, rival_near = self._may_touch(envs)
+        check, rival_near = may_touch(self, envs)
         takeoff_z = self.spawn_z[envs] + self.params.takeoff_height
         origins = self.origins[envs]
         paths = np.empty((k_sub + 1, n * per, 3))
@@ -465,96 +378,18 @@ class RaceWorld:
         misses) and hit body ids (E, R) (-1 for misses).
         """
         envs = np.arange(self.num_envs) if envs is None else np.asarray(envs, dtype=np.int64)
-        lidar = self.lidar_params
-        agents = envs * self.drones_per_env
-        rot = self.rot[agents].reshape(-1, 3, 3)
-        pos = self.pos[agents]
-        start = (np.matmul(self._near, rot.transpose(0, 2, 1)) + pos[:, None]).reshape(-1, 3)
-        end = (np.matmul(self._far, rot.transpose(0, 2, 1)) + pos[:, None]).reshape(-1, 3)
-        threads = 1 if len(start) <= 1024 else 0  # 0: PyBullet's pool (hardware threads - 1); pays on big batches
-        hits = []
-        collecting = gc.isenabled()
-        gc.disable()  # the hits are ~3 tuples a ray: letting the collector scan them costs ~15% of the cast
-        try:
-            for i in range(0, len(start), RAY_BATCH):
-                hits += pb.rayTestBatch(start[i:i + RAY_BATCH], end[i:i + RAY_BATCH], numThreads=threads,
-                                        physicsClientId=self.client)
-            body = np.fromiter(map(_first, hits), dtype=np.int64, count=len(hits)).reshape(len(envs), -1)
-            frac = np.fromiter(map(_third, hits), dtype=np.float64, count=len(hits)).reshape(len(envs), -1)
-        finally:
-            del hits
-            if collecting:
-                gc.enable()
-        lo, hi = lidar.range_min, lidar.range_max
+        body, frac = cast_segments(self.client, *self.ray_segments(envs))
+        body, frac = body.reshape(len(envs), -1), frac.reshape(len(envs), -1)
+        lo, hi = self.lidar_params.range_min, self.lidar_params.range_max
         dist = np.where(body >= 0, lo + frac * (hi - lo), np.inf)
         return dist, self._labels[body], body
+
+    def ray_segments(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The world start and end points (E * R, 3) of the agents' LiDAR rays of ``envs``."""
+        agents = envs * self.drones_per_env
+        return ray_segments(self._near, self._far, self.rot[agents], self.pos[agents])
 
     def close(self) -> None:
         if self.client is not None and pb.isConnected(self.client):
             pb.disconnect(self.client)
         self.client = None
-
-
-class WorldSlot:
-    """One env of a ``RaceWorld``, with the interface of a world of one race (what ``GateRaceEnv`` uses).
-
-    ``state(k)`` is drone ``k``'s ``DroneState`` (local frame), ``active[k]`` whether it races. ``step``
-    runs one control period of this env alone (only for a world of one env: in a batch the batch steps).
-    """
-
-    def __init__(self, world: RaceWorld, e: int):
-        self.world, self.e = world, e
-        self.params, self.physics_dt, self.client = world.params, world.physics_dt, world.client
-        self.num_drones = world.drones_per_env
-        self.first = e * world.drones_per_env
-
-    def state(self, k: int = 0) -> DroneState:
-        return self.world.drone_state(self.first + k)
-
-    @property
-    def active(self) -> list[bool]:
-        return self.world.active[self.first:self.first + self.num_drones].tolist()
-
-    @property
-    def gate_ids(self) -> list[int]:
-        return self.world.gate_ids[self.e]
-
-    @property
-    def airborne(self) -> bool:
-        return bool(self.world.airborne[self.e])
-
-    @property
-    def rpm(self) -> np.ndarray:
-        """The agent's motor speeds (4,)."""
-        return self.world.rotors.rpm[self.first]
-
-    @property
-    def last_thrust(self) -> float:
-        return float(self.world.rotors.last_thrust[self.first])
-
-    def set_track(self, track: Track) -> None:
-        self.world.set_track(self.e, track)
-
-    def reset_drone(self, k: int, pos, yaw: float, spinning: bool) -> None:
-        self.world.reset_drone(self.e, k, pos, yaw, spinning)
-
-    def park_drone(self, k: int) -> None:
-        self.world.park_drone(self.e, k)
-
-    def unpark_all(self) -> None:
-        self.world.unpark_all(self.e)
-
-    def reset_wind(self, rng: np.random.Generator) -> None:
-        self.world.reset_wind(self.e, rng)
-
-    def rival_hit_gate(self) -> bool:
-        return self.world.rival_hit_gate(self.e)
-
-    def cast(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        dist, labels, body = self.world.cast([self.e])
-        return dist[0], labels[0], body[0]
-
-    def step(self, commands, rng: np.random.Generator | None = None, replay=None, record: list | None = None) -> StepResult:
-        if self.world.num_envs != 1:
-            raise RuntimeError("WorldSlot.step steps a world of one env; a batch is stepped by RaceWorld.step")
-        return self.world.step(np.asarray(commands, float)[None], [self.e], [rng], [replay], record=record)[0]
