@@ -43,8 +43,9 @@ algo:
   critic_loss: l2
   warm_start: {frames: 30000, critic_batches: 4}
 collector:
-  total_frames: 200000
+  total_frames: 98304       # 24 batches: the imitated policy laps at frame 0, PPO tunes its line (README "Training")
   frames_per_batch: 4096
+  envs_per_worker: 16        # 2 workers x 16 races, each batch stepped in one PyBullet world
 
 train:
   eval_every_frames: 32768

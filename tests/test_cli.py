@@ -67,6 +67,7 @@ def test_bad_overrides_fail_before_any_work(tmp_path):
         ("env.not_a_key=1", 1, "not_a_key"),
         ("episodes=many", 1, "episodes"),
         ("episodes=0", 2, "episodes must be >= 1, got 0"),
+        ("num_envs=0", 2, "num_envs must be >= 1, got 0"),
         ("env.track_file=/no/such.yaml", 2, "/no/such.yaml"),
         ("baseline.tracking=sideways", 2, "baseline.tracking must be one of"),
         ("checkpoint=/no/such.pt", 2, "does not exist"),

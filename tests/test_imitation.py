@@ -35,20 +35,23 @@ def test_path_tracking_teacher_flies_the_lap_faster_than_the_rival():
     assert info["lap_time_s"] < 0.8 * 15.96  # the rival planner's lap (README), by the ratio the race asks
 
 
-def test_demonstrations_hold_observations_and_clean_teacher_labels():
+@pytest.mark.parametrize("num_envs", [None, 4])
+def test_demonstrations_hold_observations_and_clean_teacher_labels(num_envs):
     params = WarmStartParams(frames=60, action_noise=0.05)
-    demos = collect_demonstrations(EnvFactory(CFG), params, ["state"], frames=60, seed=0, workers=1)
+    demos = collect_demonstrations(EnvFactory(CFG, num_envs=num_envs), params, ["state"], frames=60, seed=0, workers=1)
     assert demos.shape == (60,) and demos["state"].shape == (60, 25)
     labels = demos[TEACHER_KEY]
     assert labels.shape == (60, 4) and bool((labels.abs() <= 1).all())
     assert float(labels[:, 0].mean()) > 0.3  # the gates are straight ahead: the teacher flies forwards
 
 
-def test_dagger_student_flies_through_both_gates():
+@pytest.mark.parametrize("num_envs", [None, 8])
+def test_dagger_student_flies_through_both_gates(num_envs):
+    """One env, or a batch of 8 races with one teacher each (a finished race resets alone)."""
     torch.manual_seed(0)
     actor, _ = make_actor_critic(25, ModelParams(use_features=False))
     params = WarmStartParams(frames=1600, rounds=2, epochs=25)
-    rounds = dagger(EnvFactory(CFG), actor, params, "tanh_normal", seed=0, workers=1)
+    rounds = dagger(EnvFactory(CFG, num_envs=num_envs), actor, params, "tanh_normal", seed=0, workers=1)
     assert [r["flown_by"] for r in rounds] == ["teacher", "student"] and rounds[-1]["frames"] == 1600
     assert all(math.isfinite(r["mse"]) for r in rounds)
     env = GateRaceEnv(**CFG)

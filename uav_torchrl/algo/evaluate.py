@@ -1,4 +1,5 @@
-"""Evaluation rollouts on the Gymnasium env and their summary (the fields of ``eval.json``)."""
+"""Evaluation rollouts (the Gymnasium env with a planner, the TorchRL env with an actor, one env or a batch) and
+their summary (the fields of ``eval.json``)."""
 
 from __future__ import annotations
 
@@ -89,44 +90,86 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
     )
 
 
-def run_torchrl_episode(env, actor, seed: int, on_step: Callable[[], None] | None = None,
-                        on_rollout: Callable[[object], None] | None = None) -> EpisodeResult:
-    """One deterministic episode of a TorchRL actor on a ``make_torchrl_env`` env (+ its transforms).
+def run_torchrl_episodes(env, actor, seed: int, count: int | None = None, max_steps: int = 1_000_000,
+                         on_step: Callable[[], None] | None = None,
+                         on_rollout: Callable[[object], None] | None = None) -> list[EpisodeResult]:
+    """Deterministic episodes of a TorchRL actor on a ``make_torchrl_env`` env (+ its transforms), from one reset.
 
-    ``on_step()`` is called after every step but the last (TorchRL's rollout callback), ``on_rollout(td)``
-    with the whole rollout once it is done (recorders read both)."""
+    ``env`` is one env (one episode, seed ``seed``) or a batch of N (``num_envs=N``): env ``i`` flies from
+    seed ``seed + i``, i.e. the episode one env flies from that seed; the first ``count`` (default N)
+    are returned. An env whose episode ended keeps stepping, unreset, until the last counted one ends;
+    only its first episode counts. ``on_step()`` is called after every step, ``on_rollout(td)`` with each
+    counted episode's steps (the rows ``env.rollout`` gives) once they are all done: recorders read both.
+    """
     import torch
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
+    from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+    n = env.batch_size.numel()  # 1 for an unbatched env (batch size ())
+    count = n if count is None else count
+    if not 1 <= count <= n:
+        raise ValueError(f"count must be in [1, {n}] (the env's batch), got {count}")
+    races = env.base_env.races
+    rows = lambda value: value.reshape(n, *value.shape[len(env.batch_size):])  # noqa: E731
+    steps, paths, rival_paths = [0] * n, [[] for _ in range(n)], [[] for _ in range(n)]
+    laps, rival_laps = [math.nan] * n, [math.nan] * n
+    kept = [[] for _ in range(n)] if on_rollout is not None else None
+    results: list[EpisodeResult | None] = [None] * n
     env.set_seed(seed)
+    td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        callback = (lambda _env, _td: on_step()) if on_step is not None else None
-        td = env.rollout(1_000_000, actor, callback=callback, break_when_any_done=True)
+        for _ in range(max_steps):
+            td = env.step(actor(td))
+            nxt, race = td["next"], td["next", "race"]
+            done = rows(nxt["done"]).reshape(n).tolist()
+            pos, rival_pos = rows(race["position"]).numpy(), rows(race["rival_position"]).numpy()
+            lap, rival_lap = rows(race["lap_time_s"]).reshape(n).tolist(), rows(race["rival_lap_time_s"]).reshape(n).tolist()
+            for i in range(count):
+                if results[i] is not None:
+                    continue
+                steps[i] += 1
+                paths[i].append(pos[i])
+                rival_paths[i].append(rival_pos[i])
+                laps[i] = lap[i] if math.isnan(laps[i]) else laps[i]
+                rival_laps[i] = rival_lap[i] if math.isnan(rival_laps[i]) else rival_laps[i]
+                if kept is not None:
+                    kept[i].append(td[i].clone() if env.batch_size else td.clone())
+                if done[i]:
+                    results[i] = _episode_result(races[i], seed + i, steps[i], nxt[i] if env.batch_size else nxt,
+                                                 laps[i], rival_laps[i], paths[i], rival_paths[i])
+            if on_step is not None:
+                on_step()
+            if all(r is not None for r in results[:count]):
+                break
+            td = step_mdp(td)
+    if not all(r is not None for r in results[:count]):
+        raise RuntimeError(f"evaluation: {sum(r is None for r in results[:count])} of {count} episodes did not end "
+                           f"within {max_steps} steps")
     if on_rollout is not None:
-        on_rollout(td)
-    race = td["next", "race"]
-    last = td[-1]["next"]
-    laps = race["lap_time_s"][~torch.isnan(race["lap_time_s"])]
-    rival_laps = race["rival_lap_time_s"][~torch.isnan(race["rival_lap_time_s"])]
+        for i in range(count):
+            on_rollout(torch.stack(kept[i]))
+    return results[:count]
+
+
+def _episode_result(race: GateRaceEnv, seed: int, steps: int, last, lap: float, rival_lap: float, path: list,
+                    rival_path: list) -> EpisodeResult:
+    """An ``EpisodeResult`` from the ``("next", ...)`` entries of an episode's last step, read when it ends."""
     crashed = bool(last["race", "crashed"])
-    unwrapped = env.base_env.races[0]  # the GateRaceEnv under the native TorchRL env
-    cause = unwrapped.crash_cause if crashed else ""
     return EpisodeResult(
         seed=seed,
-        steps=int(td.shape[0]),
+        steps=steps,
         sim_time_s=float(last["race", "sim_time_s"]),
         episode_return=float(last["episode_reward"]),
         gates_passed=int(last["race", "gates_passed"]),
         completed=bool(last["race", "completed"]),
         crashed=crashed,
-        crash_cause=cause,
+        crash_cause=race.crash_cause if crashed else "",
         lost=bool(last["race", "lost"]),
         truncated=bool(last["truncated"]),
-        lap_time_s=float(laps[0]) if laps.numel() else math.nan,
-        rival_lap_time_s=float(rival_laps[0]) if rival_laps.numel() else unwrapped.rival_reference_lap(),
-        path=race["position"].numpy(),
-        rival_path=race["rival_position"].numpy(),
-        track=unwrapped.track,
+        lap_time_s=float(lap),
+        rival_lap_time_s=float(rival_lap) if not math.isnan(rival_lap) else race.rival_reference_lap(),
+        path=np.asarray(path),
+        rival_path=np.asarray(rival_path),
+        track=race.track,
     )
 
 

@@ -17,7 +17,6 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torchrl.envs.utils import step_mdp
 
 from ..envs.baseline import BaselinePolicy
 from ..sim.rival import RivalParams
@@ -30,41 +29,47 @@ TEACHER_KEY = "teacher_action"
 
 def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: int, student=None) -> TensorDict:
     """``frames`` observations labelled by the teacher; the teacher flies (``student=None``) or the student does
-    (its deterministic action), with ``params.action_noise`` on the executed action either way."""
+    (its deterministic action), with ``params.action_noise`` on the executed action either way.
+
+    ``make_env()`` gives one env or a batch of N (``num_envs=N``): then N races fly at once, env ``i`` seeded
+    ``seed + i``, one teacher per race, one student pass per step; a finished race is reset alone."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     torch.set_num_threads(1)
     env = make_env()
-    unwrapped = env.base_env.races[0]  # the GateRaceEnv under the native TorchRL env
-    teacher = BaselinePolicy(unwrapped, RivalParams(max_speed=params.teacher_speed, max_accel=params.teacher_accel),
-                             tracking="path")
+    batched = bool(env.batch_size)
+    teachers = [BaselinePolicy(race, RivalParams(max_speed=params.teacher_speed, max_accel=params.teacher_accel),
+                               tracking="path") for race in env.base_env.races]
     rng = np.random.default_rng(seed)
-    rows = []
+    rows, count = [], 0
     env.set_seed(seed)
     td = env.reset()
-    teacher.reset()
+    for teacher in teachers:
+        teacher.reset()
     try:
-        while len(rows) < frames:
-            label = teacher()
+        while count < frames:
+            label = np.stack([teacher() for teacher in teachers])
             obs = td.select(*keys).clone()
             if student is None:
                 action = label
             else:  # on a shallow copy: the student's outputs stay out of the recorded row
                 with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-                    action = student(obs.copy())["action"].numpy()
-            executed = np.clip(action + rng.normal(0.0, params.action_noise, 4), -1.0, 1.0).astype(np.float32)
+                    action = student(obs.copy())["action"].numpy().reshape(label.shape)
+            executed = np.clip(action + rng.normal(0.0, params.action_noise, label.shape), -1.0, 1.0).astype(np.float32)
+            if not batched:
+                obs, label, executed = obs.unsqueeze(0), label, executed[0]
             obs[TEACHER_KEY] = torch.as_tensor(label)
             rows.append(obs)
+            count += obs.shape[0]
             td["action"] = torch.as_tensor(executed)
-            td = env.step(td)
-            done = bool(td["next", "done"])
-            td = step_mdp(td)
-            if done:
-                td = env.reset()
-                teacher.reset()
+            td, td_next = env.step_and_maybe_reset(td)
+            done = td["next", "done"].reshape(-1)
+            td = td_next
+            for i in torch.nonzero(done).flatten().tolist():
+                teachers[i].reset()
     finally:
         env.close()
-    return torch.stack(rows)
+    return torch.cat(rows)[:frames]
 
 
 def collect_demonstrations(make_env, params: WarmStartParams, keys: list, frames: int, seed: int, workers: int = 2,
@@ -72,12 +77,14 @@ def collect_demonstrations(make_env, params: WarmStartParams, keys: list, frames
     """``frames`` observations (the entries ``keys``, e.g. the actor's ``in_keys``) with the teacher's action
     under ``"teacher_action"``, flown by the teacher or by ``student``.
 
-    ``make_env`` builds the training env (a picklable ``EnvFactory``, transforms included); ``workers``
-    processes collect a share each (spawned: TorchRL forbids fork after import).
+    ``make_env`` builds the training env (a picklable ``EnvFactory``, transforms included; one env or a
+    batch, ``num_envs``); ``workers`` processes collect a share each (spawned: TorchRL forbids fork after
+    import).
     """
     workers = max(1, min(workers, frames))
     shares = [frames // workers + (i < frames % workers) for i in range(workers)]
-    seeds = [seed * 1000 + i for i in range(workers)]
+    per_worker = getattr(make_env, "num_envs", None) or 1  # a batched env seeds its envs seed, seed + 1, ...
+    seeds = [seed * 1000 + i * per_worker for i in range(workers)]
     if workers == 1:
         return _collect(make_env, params, keys, shares[0], seeds[0], student)
     with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:

@@ -79,16 +79,15 @@ def train(cfg, out_dir: Path) -> dict:
     config = to_dict(cfg)
     pipeline = policy_pipeline(config.get("transforms"), cfg.model)
     weights = shipped_weights_digests(weights_read(pipeline, cfg.model))  # read at the start; in every checkpoint
-    make_env = EnvFactory(config, pipeline=pipeline)  # one env: the warm start, probes
-    if cfg.train.record_every_episodes:
+    make_env = EnvFactory(config, pipeline=pipeline, num_envs=cfg.collector.num_envs)  # each worker's env(s)
+    if cfg.train.record_every_episodes:  # recording wraps one unbatched env (checked in TrainConfig)
         train_env = EnvFactory(config, pipeline=pipeline,
-                               record=(str(out_dir / "episodes"), cfg.train.record_every_episodes),
-                               num_envs=cfg.collector.num_envs)
+                               record=(str(out_dir / "episodes"), cfg.train.record_every_episodes))
     else:
-        train_env = EnvFactory(config, pipeline=pipeline, num_envs=cfg.collector.num_envs)
+        train_env = make_env
 
     # ---- models, loss, optimiser ----------------------------------------------------------------
-    probe = make_env()
+    probe = EnvFactory(config, pipeline=pipeline)()
     state_dim = probe.observation_spec["state"].shape[-1]
     probe.close()
     actor, critic = make_actor_critic(state_dim, cfg.model)

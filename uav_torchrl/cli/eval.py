@@ -7,7 +7,8 @@
 
 ``checkpoint=PATH`` loads a ``uav-train`` checkpoint and flies its deterministic policy (with the point-cloud
 transforms it was trained with) against the rival; the baseline lap time is the rival's in the same
-episodes. ``checkpoint=baseline`` flies the rival's spline planner on the agent's drone; the rival itself
+episodes. Its episodes fly ``num_envs`` (16) at a time in one batched env, episode ``i`` from seed
+``seed + i`` as one env flies it (``record=true`` flies them one at a time). ``checkpoint=baseline`` flies the rival's spline planner on the agent's drone; the rival itself
 is then switched off (it would fly the same line) and the baseline lap time is the planner's own.
 ``baseline.max_speed / max_accel / tracking`` change the planner (e.g. to the imitation teacher's) and
 ``baseline.with_rival=true`` keeps the rival flying:
@@ -27,7 +28,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from ..algo.checkpoint import load_checked, policy_from_state, shipped_weights_digests
-from ..algo.evaluate import run_episode, run_torchrl_episode, summarize
+from ..algo.evaluate import run_episode, run_torchrl_episodes, summarize
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
 from ..envs.observation import LAYOUT_PARAMS
@@ -51,7 +52,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         rival["enabled"] = rival["enabled"] and cfg.baseline.with_rival  # at the same limits: the same line
         env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
         policy = BaselinePolicy(env, cfg.baseline.planner(cfg.rival), tracking=cfg.baseline.tracking)
-        unwrapped = env
+        unwrapped, batch = env, 1  # the planner flies the Gymnasium env, one episode at a time
     else:
         weights = shipped_weights_digests()  # hashed once: checked against the checkpoint, then in eval.json
         state, weights_mismatch = load_checked(cfg.checkpoint, weights)
@@ -63,14 +64,17 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
             if asked != trained:
                 print(f"uav-eval: the checkpoint was trained with env.{key}={trained}; evaluating with it (not {asked})")
                 env_config["env"][key] = trained
-        env = EnvFactory(env_config, pipeline=policy_pipeline(train_config.get("transforms"), model))()
+        batch = 1 if cfg.record else min(cfg.num_envs, cfg.episodes)  # a recording wraps one env
+        env = EnvFactory(env_config, pipeline=policy_pipeline(train_config.get("transforms"), model),
+                         num_envs=batch if batch > 1 else None)()
         unwrapped = env.base_env.races[0]
     bar_width = unwrapped.params.world.gate_bar_width
     commit = git_commit() if cfg.record else ""
 
-    def episode(seed: int, index: int):
+    def episodes(seed: int, index: int, count: int) -> list:
+        """Episodes ``index .. index + count - 1`` from seeds ``seed ..``: a batch of a checkpoint's, else one."""
         if not cfg.record:
-            return run_episode(env, policy, seed) if is_baseline else run_torchrl_episode(env, actor, seed)
+            return [run_episode(env, policy, seed)] if is_baseline else run_torchrl_episodes(env, actor, seed, count)
         meta = {"seed": seed, "episode": index, "checkpoint": cfg.checkpoint, "git_commit": commit, "config": to_dict(cfg)}
         with EpisodeRecorder(out_dir / "episodes" / f"ep_{index}.mcap", meta, bar_width=bar_width) as rec:
             if is_baseline:
@@ -84,26 +88,27 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
                 grab = lambda: quats.append([tuple(s.quat) for s in (unwrapped.agent_state(), unwrapped.rival_state()) if s is not None])  # noqa: E731
 
                 def on_rollout(td):
-                    grab()
                     with torch.no_grad():
                         critic(td)  # the value estimate of every step goes into /rl/step
                     rec.set_track(unwrapped.track)
                     rivals = [q[1] for q in quats] if len(quats[0]) > 1 else None
                     record_rollout(rec, td, [q[0] for q in quats], rivals)
 
-                result = run_torchrl_episode(env, actor, seed, on_step=grab, on_rollout=on_rollout)
+                result, = run_torchrl_episodes(env, actor, seed, on_step=grab, on_rollout=on_rollout)
             rec.summary = episode_summary(result)
-        return result
+        return [result]
 
     results = []
     frames, start = 0, time.perf_counter()
-    bar = tqdm(range(cfg.episodes), desc="eval", unit="ep")
-    for i in bar:
-        result = episode(cfg.seed + i, i)
-        results.append(result)
-        frames += result.steps
+    bar = tqdm(total=cfg.episodes, desc="eval", unit="ep")
+    for i in range(0, cfg.episodes, batch):
+        flown = episodes(cfg.seed + i, i, min(batch, cfg.episodes - i))
+        results += flown
+        frames += sum(r.steps for r in flown)
         done = sum(r.completed for r in results)
-        bar.set_postfix(gates=result.gates_passed, laps=f"{done}/{len(results)}", fps=f"{frames / (time.perf_counter() - start):.0f}")
+        bar.update(len(flown))
+        bar.set_postfix(gates=flown[-1].gates_passed, laps=f"{done}/{len(results)}", fps=f"{frames / (time.perf_counter() - start):.0f}")
+    bar.close()
     summary = summarize(results, cfg.checkpoint, cfg.seed, baseline_is_self=is_baseline and not rival["enabled"])
     track = unwrapped.track
     summary["track"] = track.name

@@ -61,7 +61,8 @@ class EvalConfig(TaskConfig):
     checkpoint: str = "baseline"  # a checkpoint path, or "baseline" for the spline planner
     baseline: BaselineEvalParams = field(default_factory=BaselineEvalParams)
     episodes: int = 10
-    record: bool = False  # MCAP episodes in <run>/episodes/ (episode-logging issue)
+    num_envs: int = 16  # a checkpoint's episodes fly this many at a time in one batched env (record=true: 1)
+    record: bool = False  # MCAP episodes in <run>/episodes/
     plot: bool = True
 
 
@@ -138,7 +139,7 @@ def validate(cfg: DictConfig, schema: type) -> Any:
     obj = OmegaConf.to_object(cfg)
     if not isinstance(obj, schema):
         raise TypeError(f"config is not a {schema.__name__}")
-    for name in ("episodes", "steps", "resets", "repeats"):
+    for name in ("episodes", "num_envs", "steps", "resets", "repeats"):
         value = getattr(obj, name, 1)
         if isinstance(value, int) and value < 1:
             raise ValueError(f"{name} must be >= 1, got {value}")

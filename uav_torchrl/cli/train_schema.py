@@ -34,6 +34,9 @@ class TrainConfig(TaskConfig):
         if self.device not in DEVICES:
             raise ValueError(f"device must be one of {DEVICES}, got {self.device!r}")
         self.eval_env_params()  # a bad train.eval_env fails here, before any work
+        if self.train.record_every_episodes and self.collector.envs_per_worker > 1:
+            raise ValueError(f"train.record_every_episodes={self.train.record_every_episodes} records one unbatched env "
+                             f"per worker: it needs collector.envs_per_worker=1 (got {self.collector.envs_per_worker})")
 
     def eval_env_params(self) -> EnvParams:
         """``env`` with the ``train.eval_env`` overrides of the periodic evaluation applied."""

@@ -1,0 +1,46 @@
+"""Evaluation rollouts: a batch of N flies the episodes one env flies in turn, each from its own seed."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from uav_torchrl.algo.evaluate import run_torchrl_episodes
+from uav_torchrl.algo.rollout_stats import evaluate_policy
+from uav_torchrl.envs.torchrl_env import EnvFactory
+from uav_torchrl.models.policy import ModelParams, make_actor_critic
+
+DATA = Path(__file__).parent / "data"
+CFG = {"env": {"track_file": str(DATA / "two_gates.yaml"), "time_limit_s": 3.0, "max_distance": 15.0,
+               "start_jitter": {"position_m": 0.5, "yaw_deg": 10.0}}}
+
+
+@pytest.fixture(scope="module")
+def actor():
+    torch.manual_seed(0)
+    actor, _ = make_actor_critic(25, ModelParams(use_features=False))
+    return actor
+
+
+def test_a_batch_flies_the_episodes_one_env_flies_from_the_same_seeds(actor):
+    one, batch = EnvFactory(CFG)(), EnvFactory(CFG, num_envs=3)()
+    singles = [run_torchrl_episodes(one, actor, seed)[0] for seed in (7, 8)]
+    batched = run_torchrl_episodes(batch, actor, 7, count=2)  # the third env flies, uncounted
+    assert [r.seed for r in batched] == [7, 8]
+    for a, b in zip(singles, batched):
+        assert a.steps == b.steps and a.crashed == b.crashed and a.gates_passed == b.gates_passed
+        # the same start and actions to float rounding (a batched matmul rounds differently): paths agree to 1 mm
+        np.testing.assert_allclose(a.path, b.path, atol=1e-3)
+        assert a.path.shape == (a.steps, 3) and np.isfinite(a.path).all()
+    with pytest.raises(ValueError, match=r"count must be in \[1, 3\]"):
+        run_torchrl_episodes(batch, actor, 0, count=4)
+    one.close(), batch.close()
+
+
+def test_the_periodic_evaluation_gives_the_same_summary_batched(actor):
+    one, batch = EnvFactory(CFG)(), EnvFactory(CFG, num_envs=2)()
+    a, b = evaluate_policy(one, actor, 3, seed=0), evaluate_policy(batch, actor, 3, seed=0)  # rounds of 2 and 1
+    assert a.keys() == b.keys() and a["gates"] == b["gates"] and a["crash_rate"] == b["crash_rate"]
+    assert a["return"] == pytest.approx(b["return"], rel=1e-3)
+    one.close(), batch.close()
