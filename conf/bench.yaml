@@ -18,6 +18,8 @@ batch_sizes: [1, 4, 16, 64]  # envs per process timed by the batch part (TorchRL
 collector_batch_sizes: [16]  # ... and by its collector rows (full chain + PointNet policy vs one env)
 
 hydra:
+  callbacks:
+    run_lock: {_target_: uav_torchrl.cli.app.RunFolderLock}  # one run per folder
   run:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-bench
   sweep:

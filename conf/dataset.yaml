@@ -28,6 +28,8 @@ env:
   gate_jitter: {position_m: 0.3, yaw_deg: 5.0}
 
 hydra:
+  callbacks:
+    run_lock: {_target_: uav_torchrl.cli.app.RunFolderLock}  # one run per folder
   run:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-dataset
   sweep:

@@ -16,6 +16,8 @@ record: false
 plot: true
 
 hydra:
+  callbacks:
+    run_lock: {_target_: uav_torchrl.cli.app.RunFolderLock}  # one run per folder
   run:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-eval
   sweep:

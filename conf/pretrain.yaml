@@ -13,6 +13,8 @@ out: null
 params: {}                   # overrides of the trainer's DEFAULTS, added with +: +params.lr=1e-3
 
 hydra:
+  callbacks:
+    run_lock: {_target_: uav_torchrl.cli.app.RunFolderLock}  # one run per folder
   run:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-pretrain-${task}
   sweep:

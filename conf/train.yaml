@@ -57,6 +57,8 @@ train:
   record_every_episodes: 0   # K > 0: every K-th training episode of each env -> <run>/episodes/ep_<n>.mcap
 
 hydra:
+  callbacks:
+    run_lock: {_target_: uav_torchrl.cli.app.RunFolderLock}  # one run per folder
   run:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-train
   sweep:

@@ -209,3 +209,27 @@ def test_torchrl_rollout_records_the_transform_clouds(tmp_path):
     keep = td["next", "lidar", "mask_ds"][2].bool()
     np.testing.assert_array_equal(ep["/lidar/downsampled"]["points"][2], td["next", "lidar", "points_ds"][2][keep].numpy())
     np.testing.assert_array_equal(ep["/rl/step"]["action"], td["action"].numpy())
+
+
+def test_kill_9_mid_episode_leaves_a_part_file_whose_whole_chunks_the_mcap_reader_recovers(tmp_path):
+    """What a hard kill leaves, read with the mcap library's own stream reader: every chunk the recorder
+    ended before the kill (one at least every ``flush_every_s`` = 5 s of sim time, 100 steps here), in
+    order and intact, plus the metadata written at the start; the steps after the last chunk are lost."""
+    path = tmp_path / "episodes" / "ep_0.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(RECORDING_SCRIPT), str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "recording"
+    time.sleep(1.5)  # a few hundred steps: several whole chunks, then an open one
+    proc.kill()
+    proc.wait(timeout=30)
+    part = path.with_name("ep_0.mcap.part")
+    assert part.is_file() and not path.exists()
+    with pytest.raises(TruncatedEpisodeError, match="recover=True"):
+        read_episode(part)
+    ep = read_episode(part, recover=True)
+    steps = ep["topics"]["/rl/step"]
+    assert not ep["complete"] and steps >= 100
+    np.testing.assert_array_equal(ep["/drone/pose"]["position"][:, 0], np.arange(steps))  # a prefix, in order
+    assert ep["metadata"]["episode"]["seed"] == "0"  # the metadata record written at the start
+    with pytest.raises(FileExistsError, match="cut short by a hard kill"):
+        EpisodeRecorder(path, {})  # the next recording refuses to overwrite the evidence

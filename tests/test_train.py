@@ -186,7 +186,8 @@ def test_training_records_every_kth_episode_to_mcap(tmp_path):
     from uav_torchrl.logging import read_episode
 
     out = tmp_path / "run"
-    proc = uav_train(*tiny(out, 512, "env.time_limit_s=2", "train.record_every_episodes=2"), cwd=tmp_path)
+    proc = uav_train(*tiny(out, 512, "env.time_limit_s=2", "train.record_every_episodes=2", "collector.envs_per_worker=1"),
+                     cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     files = sorted((out / "episodes").glob("ep_*.mcap"))
     assert files and not list((out / "episodes").glob("*.part"))
@@ -277,7 +278,7 @@ def test_training_on_batched_envs_collects_n_races_per_process_and_evaluates_the
 
 
 def test_batched_collection_settings_are_refused_clearly():
-    from uav_torchrl.algo.config import CollectorParams
+    from uav_torchrl.algo.config import CollectorParams, RunParams
     from uav_torchrl.envs.torchrl_env import EnvFactory
 
     with pytest.raises(ValueError, match=r"multiple of the envs it collects from \(3: collector.workers"):
@@ -288,3 +289,8 @@ def test_batched_collection_settings_are_refused_clearly():
         CollectorParams(envs_per_worker=0)
     with pytest.raises(ValueError, match="records one unbatched env"):
         EnvFactory({}, record=("episodes", 1), num_envs=4)
+    from uav_torchrl.cli.train_schema import TrainConfig
+
+    with pytest.raises(ValueError, match=r"record_every_episodes=2 records one unbatched env per worker: it needs "
+                                         r"collector.envs_per_worker=1 \(got 4\)"):
+        TrainConfig(train=RunParams(record_every_episodes=2), collector=CollectorParams(envs_per_worker=4))

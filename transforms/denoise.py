@@ -25,6 +25,7 @@ from torchrl.data import Composite
 
 from . import _native
 from ._base import CloudTransform, cloud_batch_shape, unbounded_spec
+from ._checks import check_int_at_least, check_non_negative, check_positive
 from ._compact import valid_subset
 from ._inference import DerivedWeights, all_true
 from ._checks import check_cloud, check_int_at_least, check_keys, check_non_negative, check_positive
@@ -60,6 +61,12 @@ class ScoreDenoiseNet(nn.Module):
                  abs_scale: float = 10.0, rel_scale: float = 0.3, out_scale: float = 0.3,
                  ang_scale: float = 10.0, range_weight: float = 0.2):
         super().__init__()
+        for name, value in (("k", k), ("width", width), ("layers", layers), ("hidden", hidden), ("window", window)):
+            check_int_at_least(name, value, 1)
+        for name, value in (("abs_scale", abs_scale), ("rel_scale", rel_scale), ("out_scale", out_scale),
+                            ("ang_scale", ang_scale)):
+            check_positive(name, value)
+        check_non_negative("range_weight", range_weight)
         self.window = int(window)
         self.ang_scale, self.range_weight = float(ang_scale), float(range_weight)
         self.config = {"k": int(k), "width": int(width), "layers": int(layers), "hidden": int(hidden),

@@ -88,6 +88,7 @@ class CollectorParams:
     workers: int = 2  # processes for multi_sync / ray actors
     envs_per_worker: int = 1  # races per process, stepped as one batch in one PyBullet world (1: one env)
     ray_num_cpus: Optional[int] = None  # local Ray instance size; null = workers
+    worker_timeout_s: float = 600.0  # no batch for this long, or a worker process died: the run stops, clearly
     reset_each_batch: bool = False  # reset (and reseed) the envs at every batch: with kind=sync a resumed
     # run then reproduces the batches of an uninterrupted one exactly; off by default because it cuts
     # every episode that is still running at a batch boundary

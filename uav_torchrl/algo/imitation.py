@@ -13,16 +13,18 @@ from __future__ import annotations
 import copy
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import torch
 from tensordict import TensorDict
 
 from ..envs.baseline import BaselinePolicy
+from .guard import kill_processes
 from ..sim.rival import RivalParams
 from .config import WarmStartParams
 
-__all__ = ["collect_demonstrations", "dagger", "fit_actor", "TEACHER_KEY"]
+__all__ = ["collect_demonstrations", "dagger", "fit_actor", "load_demonstrations", "save_demonstrations", "TEACHER_KEY"]
 
 TEACHER_KEY = "teacher_action"
 
@@ -79,7 +81,8 @@ def collect_demonstrations(make_env, params: WarmStartParams, keys: list, frames
 
     ``make_env`` builds the training env (a picklable ``EnvFactory``, transforms included; one env or a
     batch, ``num_envs``); ``workers`` processes collect a share each (spawned: TorchRL forbids fork after
-    import).
+    import). On any exception, an interrupt or a dead worker included, the workers are killed before it
+    propagates.
     """
     workers = max(1, min(workers, frames))
     shares = [frames // workers + (i < frames % workers) for i in range(workers)]
@@ -87,29 +90,41 @@ def collect_demonstrations(make_env, params: WarmStartParams, keys: list, frames
     seeds = [seed * 1000 + i * per_worker for i in range(workers)]
     if workers == 1:
         return _collect(make_env, params, keys, shares[0], seeds[0], student)
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))  # a dead worker: BrokenProcessPool
+    try:
         parts = list(pool.map(_collect, [make_env] * workers, [params] * workers, [keys] * workers, shares, seeds,
                               [student] * workers))
+    except BaseException:  # an interrupt, a dead worker: no worker is left running
+        workers_left = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        kill_processes(workers_left)
+        raise
+    pool.shutdown()
     return torch.cat(parts)
 
 
 def dagger(make_env, actor, params: WarmStartParams, distribution: str, seed: int, workers: int = 2,
-           progress=None) -> list[dict]:
+           progress=None, done: list[dict] | None = None, data: TensorDict | None = None, on_round=None) -> list[dict]:
     """DAgger (Ross et al. 2011): round 0 the teacher flies, later rounds the student flies; every round's
     frames are labelled by the teacher, aggregated, and the actor is refitted on all of them.
 
-    Returns one summary per round: frames so far and the final fit loss.
+    Returns one summary per round: frames so far and the final fit loss. A warm start cut off after some
+    rounds continues from them: ``done`` (their summaries) and ``data`` (their frames), with ``actor`` as
+    fitted after the last of them; round ``r`` always collects from the seeds of round ``r``.
+    ``on_round(rounds, data)`` is called after each round (to save them); ``progress(summary)`` too.
     """
     per_round = [params.frames // params.rounds + (r < params.frames % params.rounds) for r in range(params.rounds)]
     keys = list(actor.in_keys)
-    data, rounds = None, []
-    for r, frames in enumerate(per_round):
+    rounds = list(done or [])
+    for r in range(len(rounds), params.rounds):
         student = None if r == 0 else copy.deepcopy(actor).eval()
-        new = collect_demonstrations(make_env, params, keys, frames, seed * 100 + r, workers, student)
+        new = collect_demonstrations(make_env, params, keys, per_round[r], seed * 100 + r, workers, student)
         data = new if data is None else torch.cat([data, new])
         losses = fit_actor(actor, data, params, distribution)
         rounds.append({"round": r, "frames": int(data.shape[0]), "flown_by": "teacher" if r == 0 else "student",
                        "mse": losses[-1]})
+        if on_round is not None:
+            on_round(rounds, data)
         if progress is not None:
             progress(rounds[-1])
     return rounds
@@ -149,3 +164,28 @@ def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: s
         if progress is not None:
             progress(epoch, losses[-1])
     return losses
+
+
+DEMOS_FORMAT = "uav-torchrl-warm-start-v1"
+
+
+def save_demonstrations(path: Path, rounds: list[dict], data: TensorDict) -> Path:
+    """The finished DAgger rounds and their frames, atomically (tensors and plain values only)."""
+    import io
+
+    from ..logging.files import atomic_write_bytes
+
+    buf = io.BytesIO()
+    torch.save({"format": DEMOS_FORMAT, "rounds": rounds, "data": data.to_dict()}, buf)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def load_demonstrations(path: Path) -> tuple[list[dict], TensorDict]:
+    """``(rounds, data)`` as ``save_demonstrations`` wrote them; one-line errors for a foreign file."""
+    from .checkpoint import safe_torch_load
+
+    state = safe_torch_load(path, what="uav-torchrl warm-start file")
+    if not isinstance(state, dict) or state.get("format") != DEMOS_FORMAT:
+        raise ValueError(f"{str(path)!r} is not a uav-torchrl warm-start file (expected format {DEMOS_FORMAT!r})")
+    data = TensorDict.from_dict(state["data"], batch_size=[len(state["data"][TEACHER_KEY])])
+    return state["rounds"], data

@@ -9,8 +9,9 @@ and ``checkpoints/step_<frames>.pt``. SIGINT or SIGTERM saves ``last.pt`` before
 from __future__ import annotations
 
 import math
-import signal
+import sys
 import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import torch
@@ -26,8 +27,12 @@ from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict
 from .checkpoint import load_checkpoint, save_checkpoint, shipped_weights_digests
 from .collectors import make_collector
-from .imitation import dagger
+from .guard import RunStatus, Stop, TrainingDiverged, Watchdog, WorkerFailure, check_finite, kill_processes
+from .imitation import dagger, load_demonstrations, save_demonstrations
 from .rollout_stats import episode_stats, eval_score, evaluate_policy
+
+
+DEMOS_FILE = "warm_start.pt"  # the finished warm-start rounds' frames, beside last.pt
 
 
 def resolve_device(name: str) -> torch.device:
@@ -38,34 +43,28 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
-class _Stop:
-    """Turns SIGTERM into a flag checked between batches (SIGINT arrives as KeyboardInterrupt)."""
+def warm_start(make_env, actor, cfg, out_dir: Path, save_round, resumed: tuple | None = None) -> None:
+    """Imitation warm start (``algo.warm_start``): DAgger rounds with the planner as the teacher.
 
-    def __init__(self):
-        self.requested = False
-        self._old = signal.signal(signal.SIGTERM, self._handler)
-
-    def _handler(self, signum, frame):
-        self.requested = True
-
-    def restore(self):
-        signal.signal(signal.SIGTERM, self._old)
-
-
-def warm_start(make_env, actor, cfg, out_dir: Path) -> None:
-    """Imitation warm start (``algo.warm_start``): DAgger rounds with the planner as the teacher."""
+    After each round ``save_round(rounds, data)`` keeps it (``checkpoints/warm_start.pt`` and ``last.pt``),
+    so an interrupted warm start resumes from its last finished round; ``resumed``: ``(rounds, data)``.
+    """
     warm = cfg.algo.warm_start
     start = time.perf_counter()
-    bar = tqdm(total=warm.rounds, desc=f"warm start ({warm.frames} frames, teacher {warm.teacher_speed} m/s)",
-               unit="round", dynamic_ncols=True)
+    done, data = resumed if resumed is not None else ([], None)
+    bar = tqdm(total=warm.rounds, initial=len(done), dynamic_ncols=True, unit="round",
+               desc=f"warm start ({warm.frames} frames, teacher {warm.teacher_speed} m/s)")
 
     def progress(summary: dict) -> None:
         bar.update(1)
         bar.set_postfix(frames=summary["frames"], mse=f"{summary['mse']:.4f}")
 
-    rounds = dagger(make_env, actor, warm, cfg.model.distribution, seed=cfg.seed,
-                    workers=max(1, cfg.collector.workers), progress=progress)
-    bar.close()
+    try:
+        rounds = dagger(make_env, actor, warm, cfg.model.distribution, seed=cfg.seed,
+                        workers=max(1, cfg.collector.workers), progress=progress, done=done, data=data,
+                        on_round=save_round)
+    finally:
+        bar.close()
     atomic_write_json(out_dir / "warm_start.json", {"rounds": rounds, "seconds": round(time.perf_counter() - start, 1),
                                                     "params": to_dict(warm)})
 
@@ -73,6 +72,16 @@ def warm_start(make_env, actor, cfg, out_dir: Path) -> None:
 def train(cfg, out_dir: Path) -> dict:
     """Run PPO as configured by ``cfg`` (a ``TrainConfig``) and write the run's artefacts to ``out_dir``."""
     out_dir = Path(out_dir)
+    status = RunStatus(out_dir)
+    status.set("start")
+    stop = Stop(urgent=True)  # the PPO loop relaxes it: SIGTERM then waits for the end of the batch
+    try:
+        return _train(cfg, out_dir, status, stop)
+    finally:
+        stop.restore()
+
+
+def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
     ckpt_dir = out_dir / "checkpoints"
     torch.manual_seed(cfg.seed)
     device = resolve_device(cfg.device)
@@ -104,7 +113,7 @@ def train(cfg, out_dir: Path) -> dict:
     advantage = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=critic, average_gae=False,
                     deactivate_vmap=trains_encoder(cfg.model))
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.algo.lr)
-    frames, batches, best = 0, 0, -math.inf
+    frames, batches, best, warm_rounds = 0, 0, -math.inf, None
     if cfg.resume:
         state = load_checkpoint(cfg.resume)
         actor.load_state_dict(state["actor"])
@@ -114,11 +123,48 @@ def train(cfg, out_dir: Path) -> dict:
             group["lr"] = cfg.algo.lr
         frames, batches = state["frames"], state["batches"]
         best = state["extra"].get("best_eval", -math.inf)
+        warm_rounds = state["extra"].get("warm_start_rounds")  # set while the warm start was unfinished
     std = cfg.model.std
     gaussian_head(actor).set_std(std.value(frames))
+
+    def checkpoint(name: str, eval_summary: dict | None = None, **extra) -> Path:
+        status.set("checkpoint", frames, batches, file=name)
+        path = save_checkpoint(
+            ckpt_dir / name, actor=actor, critic=critic, optimizer=optimizer, frames=frames, batches=batches,
+            config=config, eval_summary=eval_summary, extra={"best_eval": best, **extra}, weights=weights,
+        )
+        status.set(phase, frames, batches)
+        return path
+
+    # ---- imitation warm start, kept round by round ----------------------------------------------
     warm = cfg.algo.warm_start
-    if warm.frames and not cfg.resume:
-        warm_start(make_env, actor, cfg, out_dir)
+    phase = "warm_start"
+    if warm.frames and (not cfg.resume or warm_rounds is not None):
+        resumed = None
+        if warm_rounds:  # the finished rounds of the interrupted warm start, beside its checkpoint
+            rounds, data = load_demonstrations(Path(cfg.resume).parent / DEMOS_FILE)
+            resumed = (rounds[:warm_rounds], data[:rounds[warm_rounds - 1]["frames"]])
+
+        def save_round(rounds: list[dict], data) -> None:
+            status.set("checkpoint", file=DEMOS_FILE)
+            save_demonstrations(ckpt_dir / DEMOS_FILE, rounds, data)
+            checkpoint("last.pt", warm_start_rounds=len(rounds))
+
+        status.set(phase)
+        try:
+            warm_start(make_env, actor, cfg, out_dir, save_round, resumed)
+        except KeyboardInterrupt:
+            done = load_checkpoint(ckpt_dir / "last.pt")["extra"]["warm_start_rounds"] if \
+                (ckpt_dir / "last.pt").is_file() else 0
+            how = (f"resume={ckpt_dir / 'last.pt'} continues from round {done}" if done else
+                   "no round had finished: run the command again")
+            print(f"uav-train: interrupted ({stop.signal_name or 'SIGINT'}) during the warm start after {done} of "
+                  f"{warm.rounds} rounds; {how}", file=sys.stderr)
+            status.set("done", 0, 0, interrupted=True)
+            return {"frames": 0, "batches": 0, "interrupted": True, "warm_start_rounds": done}
+        except BrokenProcessPool as exc:
+            raise WorkerFailure(f"a warm-start worker died ({exc}); the finished rounds are kept in "
+                                f"{ckpt_dir / 'last.pt'} (resume= continues from them)") from None
 
     total = cfg.collector.total_frames
     if frames >= total:
@@ -139,18 +185,15 @@ def train(cfg, out_dir: Path) -> dict:
     eval_env = EnvFactory(eval_config, pipeline=pipeline, num_envs=eval_batch if eval_batch > 1 else None)()
     next_eval = (frames // cfg.train.eval_every_frames + 1) * cfg.train.eval_every_frames
     next_ckpt = (frames // cfg.train.checkpoint_every_frames + 1) * cfg.train.checkpoint_every_frames
-    stop = _Stop()
     bar = tqdm(total=total, initial=frames, unit="frame", desc="train", dynamic_ncols=True)
-
-    def checkpoint(name: str, eval_summary: dict | None = None) -> Path:
-        return save_checkpoint(
-            ckpt_dir / name, actor=actor, critic=critic, optimizer=optimizer, frames=frames, batches=batches,
-            config=config, eval_summary=eval_summary, extra={"best_eval": best}, weights=weights,
-        )
+    workers = lambda: list(getattr(collector, "procs", None) or [])  # noqa: E731  (multi_sync's processes)
+    watchdog = Watchdog(cfg.collector.worker_timeout_s, workers)
 
     def evaluate_and_keep_best() -> dict:
         """The periodic deterministic evaluation; ``best.pt`` follows the best one (``eval_score``)."""
-        nonlocal best
+        nonlocal best, phase
+        phase = "evaluate"
+        status.set(phase, frames, batches)
         ev = evaluate_policy(eval_env, actor, cfg.train.eval_episodes, seed=cfg.seed + 10_000)
         score = eval_score(ev)
         if score > best:
@@ -161,10 +204,24 @@ def train(cfg, out_dir: Path) -> dict:
     if warm.frames and frames == 0:  # the warm-started policy is a candidate for best.pt like any other
         logger.log(0, evaluate_and_keep_best())
 
+    stop.urgent = False
     start, frames_at_start = time.perf_counter(), frames
     summary: dict = {}
+    failure: Exception | None = None
+    diverged = False
+    batch_iter = iter(collector)
     try:
-        for batch in collector:
+        while True:
+            phase = "collect"
+            status.set(phase, frames, batches)
+            watchdog.arm()
+            try:
+                batch = next(batch_iter)
+            except StopIteration:
+                break
+            watchdog.rest()
+            phase = "update"
+            status.set(phase, frames, batches)
             batch = batch.to(device)
             frames += batch.numel()
             batches += 1
@@ -186,7 +243,8 @@ def train(cfg, out_dir: Path) -> dict:
                         loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
                     optimizer.zero_grad(set_to_none=True)
                     loss.backward()
-                    torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.algo.max_grad_norm)
+                    grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.algo.max_grad_norm)
+                    check_finite(loss, grad_norm, batches, frames)  # before the step: the weights stay finite
                     optimizer.step()
                     for k in losses:
                         losses[k] += float(out.get(k, torch.zeros(())).detach())
@@ -224,14 +282,37 @@ def train(cfg, out_dir: Path) -> dict:
         if not stop.requested:
             checkpoint("final.pt")
     except KeyboardInterrupt:
+        if watchdog.failure:
+            failure = WorkerFailure(f"{watchdog.failure}; the run stops, {ckpt_dir / 'last.pt'} holds its last batch")
         summary = {"frames": frames, "batches": batches, "interrupted": True}
+    except TrainingDiverged:
+        diverged = True
+        raise
+    except RuntimeError as exc:
+        if "At least one process failed" not in str(exc):  # how TorchRL's collector reports a dead worker
+            raise
+        failure = WorkerFailure(f"a collector worker died ({str(exc).split(': ', 1)[-1].split('.')[0]}); "
+                                f"the run stops, {ckpt_dir / 'last.pt'} holds its last batch")
     finally:
-        checkpoint("last.pt")
-        bar.close()
-        if logger.rows:
-            plot_curves(logger.rows, out_dir / "curves.png", title=str(out_dir.name))
-        logger.close()
-        collector.shutdown()
-        eval_env.close()
-        stop.restore()
+        watchdog.stop()
+        _close_run(lambda: None if diverged else checkpoint("last.pt"), bar.close,
+                   lambda: logger.rows and plot_curves(logger.rows, out_dir / "curves.png", title=str(out_dir.name)),
+                   logger.close, lambda: failure is not None and kill_processes(workers()), collector.shutdown,
+                   eval_env.close)
+    status.set("done", frames, batches, interrupted=bool(summary.get("interrupted")))
+    if failure is not None:
+        raise failure
     return summary
+
+
+def _close_run(*steps) -> None:
+    """Run every cleanup step even if one fails (a full disk must not leave worker processes behind); the
+    first failure is raised after the others ran."""
+    first = None
+    for step in steps:
+        try:
+            step()
+        except Exception as exc:  # noqa: BLE001
+            first = first or exc
+    if first is not None:
+        raise first

@@ -109,6 +109,8 @@ class EnvFactory:
                  record: tuple[str, int] | None = None, num_envs: int | None = None):
         if num_envs is not None and record is not None:
             raise ValueError(f"recording (record={record}) records one unbatched env; got num_envs={num_envs}")
+        if backend not in BACKENDS:  # here, not only in the worker that calls it
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.num_envs = num_envs
         self.cfg = env_sections(cfg)
         self.truth = truth

@@ -40,6 +40,8 @@ class EncoderParams:
         if self.freeze and self.pretrained is None:
             raise ValueError("model.encoder.freeze=true needs model.encoder.pretrained (a frozen random encoder "
                              "would differ in every collector worker); set pretrained=shipped or a file, or freeze=false")
+        if not self.widths or not all(isinstance(w, int) and w > 0 for w in self.widths):
+            raise ValueError(f"model.encoder.widths must be a non-empty list of positive layer sizes, got {self.widths!r}")
         for name in ("points_key", "mask_key"):
             key = getattr(self, name)
             if isinstance(key, str):

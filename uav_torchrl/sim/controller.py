@@ -39,6 +39,11 @@ class ControllerGains:
     integral_limit: float = 3.0  # m/s^2
 
     def __post_init__(self) -> None:
+        for name in ("velocity_p", "velocity_i", "vertical_p", "attitude_p", "yaw_p", "rate_p", "yaw_rate_p",
+                     "max_body_rate", "integral_limit"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"controller.{name} must be a finite number >= 0, got {value}")
         if not 0.0 < self.max_tilt_deg < 89.0:
             raise ValueError(f"controller.max_tilt_deg must be in (0, 89), got {self.max_tilt_deg}")
 

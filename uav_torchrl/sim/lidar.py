@@ -30,8 +30,8 @@ class LidarNoiseParams:
     spurious: float = 0.002
 
     def __post_init__(self) -> None:
-        if self.range_sigma < 0:
-            raise ValueError(f"lidar.noise.range_sigma must be >= 0, got {self.range_sigma}")
+        if not self.range_sigma >= 0 or self.range_sigma == float("inf"):
+            raise ValueError(f"lidar.noise.range_sigma must be a finite number >= 0, got {self.range_sigma}")
         for name in ("dropout", "spurious"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"lidar.noise.{name} must be a probability in [0, 1], got {getattr(self, name)}")

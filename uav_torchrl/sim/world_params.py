@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -16,6 +17,14 @@ class WindParams:
     steady: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, world frame
     gust_sigma: float = 1.0  # m/s, stationary std of the gusts
     gust_time_constant: float = 2.0  # s
+
+    def __post_init__(self) -> None:
+        if len(self.steady) != 3 or not all(math.isfinite(v) for v in self.steady):
+            raise ValueError(f"env.world.wind.steady must be 3 finite numbers (m/s), got {list(self.steady)}")
+        if not (math.isfinite(self.gust_sigma) and self.gust_sigma >= 0):
+            raise ValueError(f"env.world.wind.gust_sigma must be a finite number >= 0, got {self.gust_sigma}")
+        if not (math.isfinite(self.gust_time_constant) and self.gust_time_constant > 0):
+            raise ValueError(f"env.world.wind.gust_time_constant must be > 0 (s), got {self.gust_time_constant}")
 
 
 @dataclass
@@ -35,6 +44,12 @@ class WorldParams:
             raise ValueError(
                 f"physics_hz ({self.physics_hz}) must be a positive multiple of control_hz ({self.control_hz})"
             )
+        if len(self.field_size) != 2 or not all(math.isfinite(v) and v > 0 for v in self.field_size):
+            raise ValueError(f"env.world.field_size must be [length, width] > 0 (m), got {list(self.field_size)}")
+        for name in ("gate_bar_width", "gate_depth", "takeoff_height"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"env.world.{name} must be > 0 (m), got {value}")
 
     @property
     def substeps(self) -> int:
