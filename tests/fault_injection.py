@@ -99,8 +99,10 @@ def kill_once(run: Path, target: str, rng: random.Random, timeout: float = 240.0
             if phase == target and previous != target and ckpt.is_file():  # a checkpoint exists to go back to
                 visits += 1
                 if visits >= visit:
-                    if target in ("warm_start", "collect", "evaluate"):  # long phases: somewhere inside
+                    if target in ("warm_start", "collect"):  # long phases: somewhere inside
                         time.sleep(rng.uniform(0.0, 0.5))
+                    elif target == "evaluate":  # a few short episodes here
+                        time.sleep(rng.uniform(0.0, 0.05))
                     os.kill(proc.pid, signal.SIGKILL)
                     break
             previous = phase

@@ -110,7 +110,7 @@ def test_every_experiment_preset_composes_into_a_valid_training_config():
 
     register()
     presets = sorted(p.stem for p in (Path(CONFIG_PATH) / "experiment").glob("*.yaml"))
-    assert {"paper", "quick", "random_tracks"} <= set(presets)
+    assert {"paper", "quick", "random_tracks", "scratch"} <= set(presets)
     GlobalHydra.instance().clear()
     configs = {}
     with initialize_config_dir(config_dir=CONFIG_PATH, version_base=None):
@@ -120,6 +120,8 @@ def test_every_experiment_preset_composes_into_a_valid_training_config():
     curriculum = configs["random_tracks"]
     assert curriculum.track["name"] == "random" and curriculum.track["generator"]["per_episode"]
     assert curriculum.algo.warm_start.frames > 0  # the default recipe, on procedural tracks
+    scratch = configs["scratch"]  # no planner in the learning signal: no warm start
+    assert scratch.algo.warm_start.frames == 0 and scratch.env.spawn == "random_segment"
 
 
 def test_the_same_uav_eval_command_twice_gives_identical_episode_rows(tmp_path):

@@ -139,3 +139,23 @@ def test_bad_rival_offset_box_is_refused(box):
 
     with pytest.raises(ValueError, match="rival_offset_box must be"):
         check_offset_box(box)
+
+
+def test_a_batch_of_races_records_the_same_format_byte_identical_run_to_run(tmp_path):
+    """``num_envs=3``: three races at once, each taking the split's next episode when its own ends."""
+    from uav_torchrl.data.collect import record_dataset
+
+    kwargs = dict(env_kwargs={"track": "random"}, seed=5, counts={"train": 40, "val": 12}, every=2,
+                  max_episode_steps=20, num_envs=3)
+    a = record_dataset(tmp_path / "a", **kwargs)
+    b = record_dataset(tmp_path / "b", **kwargs)
+    assert a["counts"] == {"train": 40, "val": 12} and a["num_envs"] == 3
+    for split in ("train", "val"):
+        x, y = load_scans(tmp_path / "a", split), load_scans(tmp_path / "b", split)
+        assert all(torch.equal(x[k], y[k]) for k in KEYS), split
+        episodes = [e for e in a["episodes"] if e["split"] == split]
+        assert sum(e["scans"] for e in episodes) == a["counts"][split]
+        assert set(x["episode"].tolist()) == {e["episode"] for e in episodes if e["scans"]}
+        assert len({e["seed"] for e in episodes}) == len(episodes) >= 3  # each race its own episodes
+    with pytest.raises(ValueError, match="num_envs must be an integer >= 1, got 0"):
+        record_dataset(tmp_path / "c", **{**kwargs, "num_envs": 0})

@@ -101,17 +101,6 @@ def _exited(proc) -> bool:
         return False
 
 
-def kill_processes(processes) -> None:
-    """SIGKILL whatever of ``processes`` is still alive and reap it (a hung worker ignores polite requests)."""
-    for proc in processes:
-        try:
-            if proc.exitcode is None:
-                proc.kill()
-                proc.join(5)
-        except (ValueError, OSError, AttributeError):
-            pass
-
-
 def check_finite(loss: torch.Tensor, grad_norm: torch.Tensor, batches: int, frames: int) -> None:
     for name, value in (("loss", loss), ("gradient norm", grad_norm)):
         v = float(value.detach())

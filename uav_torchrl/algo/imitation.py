@@ -20,7 +20,7 @@ import torch
 from tensordict import TensorDict
 
 from ..envs.baseline import BaselinePolicy
-from .guard import kill_processes
+from ..workers import die_with_parent, kill_processes
 from ..sim.rival import RivalParams
 from .config import WarmStartParams
 
@@ -38,6 +38,7 @@ def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: i
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     torch.set_num_threads(1)
+    die_with_parent()
     env = make_env()
     batched = bool(env.batch_size)
     teachers = [BaselinePolicy(race, RivalParams(max_speed=params.teacher_speed, max_accel=params.teacher_accel),

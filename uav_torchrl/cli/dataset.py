@@ -1,6 +1,7 @@
 """``uav-dataset``: record a scan dataset for pretraining (segmentation, denoising) from the simulator.
 
     uav-dataset seed=0 train_scans=3000 val_scans=600 out=data/scans
+    uav-dataset seed=0 train_scans=3000 val_scans=600 out=data/scans num_envs=16   # 16 races at once
 
 Flies the baseline planner with perturbations (random tracks, start/gate jitter, speeds, action noise;
 see ``uav_torchrl/data/collect.py``) and writes ``train/``, ``val/`` and ``meta.json`` (format:
@@ -38,7 +39,7 @@ def make_dataset(cfg: DatasetConfig, out: Path, config: dict | None = None) -> d
             out, env_kwargs, cfg.seed, counts, every=cfg.every, max_episode_steps=cfg.max_episode_steps,
             speed_range=tuple(cfg.speed_range), action_noise=cfg.action_noise,
             rival_offset_box=cfg.rival_offset_box, overwrite=cfg.overwrite,
-            meta={"config": config or {}}, progress=progress,
+            meta={"config": config or {}}, progress=progress, num_envs=cfg.num_envs,
         )
     finally:
         bar.close()

@@ -90,6 +90,7 @@ class DatasetConfig(TaskConfig):
     action_noise: float = 0.05  # std of the per-step action noise (normalised actions)
     # per-episode rival start offset [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]] (m, start-yaw frame); null: rival.start_offset
     rival_offset_box: Optional[list] = None
+    num_envs: int = 1  # races flown at once in one batched world; the shipped weights' datasets used 1
     overwrite: bool = False
 
     def __post_init__(self) -> None:

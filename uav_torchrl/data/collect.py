@@ -22,6 +22,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..envs.baseline import BaselinePolicy
+from ..envs.batch import GateRaceBatch
 from ..envs.gate_race import GateRaceEnv
 from ..sim.rival import SplinePilot, baseline_path
 from .scans import SPLITS, ScanWriter
@@ -81,6 +82,7 @@ def record_dataset(
     overwrite: bool = False,
     meta: dict | None = None,
     progress: Callable[[int, dict], None] | None = None,
+    num_envs: int = 1,
 ) -> dict:
     """Record ``counts[split]`` scans per split into the dataset directory ``out``; return the meta dict.
 
@@ -88,61 +90,99 @@ def record_dataset(
     postfix)`` is called after every recorded scan with the number just added. ``rival_offset_box``
     (``[[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]]``, m, in the start-yaw frame) draws the rival's start
     offset per episode, so the scans see the rival drone at every range, not only where the race puts it.
+    ``num_envs``: races flown at once in one batched world (``GateRaceBatch``); each takes the next
+    episode of the split when its own ends, and the scans of a step are added in race order. The same
+    seed, config and ``num_envs`` give byte-identical data; ``num_envs=1`` the data of the one-env tool.
     """
     if every < 1 or max_episode_steps < 1:
         raise ValueError(f"every and max_episode_steps must be >= 1, got {every}, {max_episode_steps}")
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
     lo, hi = (float(v) for v in speed_range)
     if not (0 < lo <= hi):
         raise ValueError(f"speed_range must be 0 < low <= high, got {list(speed_range)}")
     if not (math.isfinite(action_noise) and action_noise >= 0):
         raise ValueError(f"action_noise must be >= 0, got {action_noise}")
     box = check_offset_box(rival_offset_box)
-    env = GateRaceEnv(**env_kwargs)
-    policy = PerturbedBaseline(env, action_noise)
-    base_rival = env.rival_params
-    rays = env.lidar_params.num_rays
+    batch = GateRaceBatch(num_envs, **env_kwargs)
+    races = batch.envs
+    policies = [PerturbedBaseline(race, action_noise) for race in races]
+    base_rival = races[0].rival_params
+    rays = races[0].lidar_params.num_rays
     episodes: list[dict] = []
     start = time.perf_counter()
     steps = 0
     try:
         with ScanWriter(out, rays, counts, overwrite=overwrite) as writer:
-            episode = 0
             for split in SPLITS:
-                index = 0
-                while not writer.full(split):
-                    ep_seed = episode_seed(seed, split, index)
+                flights: list[dict | None] = [None] * num_envs
+                next_index = 0
+
+                def begin(i: int) -> None:
+                    """Race ``i`` starts the split's next episode."""
+                    nonlocal next_index
+                    ep_seed = episode_seed(seed, split, next_index)
                     rng = np.random.default_rng(ep_seed)
                     offset = None
                     if box is not None and base_rival.enabled:
                         offset = tuple(float(rng.uniform(lo_, hi_)) for lo_, hi_ in box)
-                        env.rival_params = dataclasses.replace(base_rival, start_offset=offset)
-                    obs, info = env.reset(seed=ep_seed)
+                        races[i].rival_params = dataclasses.replace(base_rival, start_offset=offset)
+                    obs, info = races[i].reset(seed=ep_seed)
                     speed = float(rng.uniform(lo, hi))
-                    policy.reset(rng, speed)
-                    n_rec, t, end = 0, 0, "max_steps"
-                    while not writer.full(split):
-                        if t % every == 0:
-                            s = env.agent_state()
+                    policies[i].reset(rng, speed)
+                    flights[i] = {"episode": len(episodes), "seed": ep_seed, "speed": speed, "offset": offset,
+                                  "obs": obs, "info": info, "t": 0, "scans": 0, "end": "max_steps"}
+                    episodes.append({})  # filled in when it ends
+                    next_index += 1
+
+                def finish(i: int) -> None:
+                    f, race = flights[i], races[i]
+                    episodes[f["episode"]] = {
+                        "episode": f["episode"], "split": split, "seed": f["seed"], "track": race.track.name,
+                        "track_fingerprint": track_fingerprint(race.track), "speed": round(f["speed"], 3),
+                        "rival_offset": None if f["offset"] is None else [round(v, 3) for v in f["offset"]],
+                        "scans": f["scans"], "steps": f["t"], "end": f["end"]}
+                    flights[i] = None
+
+                for i in range(num_envs):
+                    begin(i)
+                while not writer.full(split):
+                    for i, f in enumerate(flights):  # record, in race order
+                        if f is not None and f["t"] % every == 0 and not writer.full(split):
+                            s = races[i].agent_state()
                             pose = np.concatenate([np.asarray(s.pos), np.asarray(s.quat)])
-                            writer.add(split, obs["lidar"]["points"], obs["lidar"]["mask"], info["truth_points"],
-                                       info["truth_labels"], pose, episode)
-                            n_rec += 1
+                            writer.add(split, f["obs"]["lidar"]["points"], f["obs"]["lidar"]["mask"],
+                                       f["info"]["truth_points"], f["info"]["truth_labels"], pose, f["episode"])
+                            f["scans"] += 1
                             if progress is not None:
-                                progress(1, {"split": split, "ep": episode})
-                        if t + 1 >= max_episode_steps:
-                            break
-                        obs, _, term, trunc, info = env.step(policy())
-                        t += 1
+                                progress(1, {"split": split, "ep": f["episode"]})
+                    fresh = []  # an episode at its step limit ends; the next one is recorded before it steps
+                    for i, f in enumerate(flights):
+                        if f is not None and f["t"] + 1 >= max_episode_steps:
+                            finish(i)
+                            if not writer.full(split):
+                                begin(i)
+                                fresh.append(i)
+                    if all(f is None for f in flights):
+                        break
+                    flying = [i for i, f in enumerate(flights) if f is not None and i not in fresh]
+                    actions = np.zeros((num_envs, 4), np.float32)
+                    for i in flying:
+                        actions[i] = policies[i]()
+                    stepped = batch.step(actions, flying) if flying else []
+                    for i, out_i in zip(flying, [o for o in stepped if o is not None]):
+                        f = flights[i]
+                        obs, _, term, trunc, info = out_i
+                        f["obs"], f["info"], f["t"] = obs, info, f["t"] + 1
                         steps += 1
                         if term or trunc:
-                            end = info.get("crash_cause") or ("lost" if info.get("lost") else "done")
-                            break
-                    episodes.append({"episode": episode, "split": split, "seed": ep_seed, "track": env.track.name,
-                                     "track_fingerprint": track_fingerprint(env.track), "speed": round(speed, 3),
-                                     "rival_offset": None if offset is None else [round(v, 3) for v in offset],
-                                     "scans": n_rec, "steps": t, "end": end})
-                    episode += 1
-                    index += 1
+                            f["end"] = info.get("crash_cause") or ("lost" if info.get("lost") else "done")
+                            finish(i)
+                            if not writer.full(split):
+                                begin(i)
+                for i, f in enumerate(flights):  # the split is full: the flights in progress end here
+                    if f is not None:
+                        finish(i)
             info_meta = {
                 "seed": int(seed),
                 "every": int(every),
@@ -150,6 +190,7 @@ def record_dataset(
                 "speed_range": [lo, hi],
                 "action_noise": float(action_noise),
                 "rival_offset_box": None if box is None else [list(b) for b in box],
+                "num_envs": int(num_envs),
                 "env_steps": steps,
                 "seconds": round(time.perf_counter() - start, 2),
                 "episodes": episodes,
@@ -158,8 +199,7 @@ def record_dataset(
             writer.close(info_meta)
             return {**info_meta, "counts": dict(writer.counts), "label_histogram": writer.label_histogram(), "rays": rays}
     finally:
-        env.rival_params = base_rival
-        env.close()
+        batch.close()
 
 
 def check_offset_box(box) -> tuple[tuple[float, float], ...] | None:

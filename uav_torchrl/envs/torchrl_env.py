@@ -17,6 +17,7 @@ from torchrl.envs import Compose, DTypeCastTransform, ParallelEnv, RenameTransfo
 from torchrl.envs.gym_like import BaseInfoDictReader
 from torchrl.envs.libs.gym import GymWrapper
 
+from ..workers import die_with_parent
 from .gate_race import GateRaceEnv
 from .native import GateRaceTorchEnv, info_specs, info_tensors
 
@@ -126,6 +127,7 @@ class EnvFactory:
 
     def __call__(self) -> TransformedEnv:
         torch.set_num_threads(1)
+        die_with_parent()  # in a collector worker: a kill -9 of the run takes this process with it
         env = make_torchrl_env(self.cfg, truth=self.truth, backend=self.backend, wrap=self._wrap if self.record else None,
                                num_envs=self.num_envs)
         if self.pipeline:
