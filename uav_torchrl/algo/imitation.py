@@ -38,7 +38,6 @@ def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: i
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     torch.set_num_threads(1)
-    die_with_parent()
     env = make_env()
     batched = bool(env.batch_size)
     teachers = [BaselinePolicy(race, RivalParams(max_speed=params.teacher_speed, max_accel=params.teacher_accel),
@@ -91,7 +90,9 @@ def collect_demonstrations(make_env, params: WarmStartParams, keys: list, frames
     seeds = [seed * 1000 + i * per_worker for i in range(workers)]
     if workers == 1:
         return _collect(make_env, params, keys, shares[0], seeds[0], student)
-    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))  # a dead worker: BrokenProcessPool
+    # a dead worker: BrokenProcessPool; die_with_parent runs before a worker waits for its task, so a worker
+    # whose run was killed before the task reached it does not wait forever
+    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=die_with_parent)
     try:
         parts = list(pool.map(_collect, [make_env] * workers, [params] * workers, [keys] * workers, shares, seeds,
                               [student] * workers))
