@@ -102,3 +102,37 @@ def test_a_run_folder_that_is_a_file_is_refused_in_one_line(tmp_path):
     with pytest.raises(OSError) as info:
         RunLock(tmp_path / "run")
     assert str(tmp_path / "run") in str(info.value)
+
+
+CLI_TABLE = [  # (app, override, exit code, what the last line of stderr says); uav-eval, uav-train, uav-dataset
+    # and uav-bench have their tables beside their tests
+    ("pretrain", "task=classify", 2, "task"),
+    ("pretrain", "data=/no/such/dataset", 2, "/no/such/dataset"),
+    ("replay", "path=/no/such/episode.mcap", 2, "/no/such/episode.mcap"),
+    ("replay", "video_fps=0", 2, "video_fps"),
+]
+
+
+@pytest.mark.parametrize("app, override, code, words", CLI_TABLE, ids=[f"{r[0]}:{r[1]}" for r in CLI_TABLE])
+def test_every_other_cli_refuses_bad_input_in_one_line_before_writing(tmp_path, app, override, code, words):
+    import importlib
+
+    from .cli_in_process import run_main
+
+    main = importlib.import_module(f"uav_torchrl.cli.{app}").main
+    extra = ["path=/no/such/episode.mcap"] if app == "replay" and not override.startswith("path=") else []
+    got, err = run_main(main, override, *extra, f"hydra.run.dir={tmp_path / 'run'}")
+    last = err.strip().splitlines()[-1] if err.strip() else ""
+    assert got == code and last.startswith("error: ") and words in last, (got, err[-500:])
+    assert not [p for p in (tmp_path / "run").glob("*") if p.name not in (".hydra", ".lock", f"{app}.log")]
+
+
+def test_uav_compare_refuses_bad_arguments_in_one_line(tmp_path, capsys):
+    from uav_torchrl.cli.compare import main
+
+    for argv, words in ((["no-equals-sign"], "is not LABEL=RUN_DIR"), (["a=/no/such/run"], "/no/such/run"),
+                        (["a=/no/such/run", "--max-frames", "0"], "--max-frames must be a positive")):
+        assert main(argv + ["--out", str(tmp_path / "c.png")]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err and words in err[-1], (argv, err)
+    assert not (tmp_path / "c.png").exists()
