@@ -1,5 +1,6 @@
 """uav-train for real: learning beats a random policy, checkpoints round-trip, resume, multirun, bad overrides."""
 
+import csv
 import json
 import subprocess
 import sys
@@ -294,3 +295,17 @@ def test_batched_collection_settings_are_refused_clearly():
     with pytest.raises(ValueError, match=r"record_every_episodes=2 records one unbatched env per worker: it needs "
                                          r"collector.envs_per_worker=1 \(got 4\)"):
         TrainConfig(train=RunParams(record_every_episodes=2), collector=CollectorParams(envs_per_worker=4))
+
+
+def test_multi_process_collection_lets_episodes_run_across_batches(tmp_path):
+    """TorchRL's multi-process collectors reset every env in ``set_seed``: reseeding them between batches
+    cut each episode at the batch boundary, so a 1 s timer (20 steps) never fired with 16 steps per env
+    per batch. Each of the 8 envs must end an episode (the timer, if nothing else) within 4 batches."""
+    out = tmp_path / "run"
+    overrides = [o.replace("collector=sync", "collector=multi_sync") for o in tiny(out, 512)]
+    proc = uav_train(*overrides, "collector.workers=2", "collector.envs_per_worker=4", "collector.frames_per_batch=128",
+                     "env.time_limit_s=1", "algo.epochs=1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    assert len(rows) == 4
+    assert sum(int(r["train/episodes"]) for r in rows) >= 8, [r["train/episodes"] for r in rows]

@@ -172,13 +172,16 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
         raise ValueError(f"resume checkpoint is already at {frames} frames >= collector.total_frames={total}")
     collector = make_collector(cfg.collector, train_env, actor, total_frames=total - frames, device=str(device))
 
-    def seed_next_batch() -> None:
+    def seed_next_batch(first: bool = False) -> None:
         # batch k is collected (and trained on) from seeds derived from (seed, k), so a resumed run
-        # continues the same random streams (exact with collector=sync reset_each_batch=true)
+        # continues the same random streams (exact with collector=sync reset_each_batch=true). Only the
+        # sync collector is reseeded between batches: TorchRL's multi-process collectors reset every env
+        # in set_seed, which would cut each episode at the batch boundary without a done flag
         torch.manual_seed(cfg.seed * 1_000_003 + batches)
-        collector.set_seed(cfg.seed * 1_000_003 + batches)
+        if first or cfg.collector.kind == "sync":
+            collector.set_seed(cfg.seed * 1_000_003 + batches)
 
-    seed_next_batch()
+    seed_next_batch(first=True)
     logger = MetricsLogger(out_dir, tensorboard=cfg.logger.tensorboard)
     eval_config = {**config, "env": to_dict(cfg.eval_env_params())}
     # the periodic evaluation flies its episodes as one batch when the training envs are batched
