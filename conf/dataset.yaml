@@ -21,7 +21,7 @@ action_noise: 0.05           # per-step Gaussian noise on the normalised action 
 # the rival's start offset, drawn per episode (m, start-yaw frame: x ahead, y left, z up), so the scans
 # hold the rival drone from 1 m to 12 m away; null keeps rival.start_offset
 rival_offset_box: [[1.0, 12.0], [-2.5, 2.5], [0.0, 1.0]]
-num_envs: 1                  # races flown at once (16: ~2x faster; the data differ from num_envs=1, each byte-identical run to run)
+num_envs: 1                  # races flown at once in one world (the data differ from num_envs=1; each is byte-identical run to run)
 overwrite: false
 
 env:

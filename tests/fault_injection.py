@@ -7,7 +7,8 @@ races, a 2-round warm start, evaluations and checkpoints every 2 batches) in its
 group, waits until the run's ``status.json`` shows the target phase (warm_start, collect, update,
 checkpoint, evaluate in turn), kills the run with SIGKILL, and checks:
 
-- no process of the run's group is left after 10 s (the workers die with their parent);
+- no process of the run's group is left after 60 s (the workers die with their parent: at once, or,
+  for one spawned in the last seconds before the kill, as soon as its imports finish);
 - ``checkpoints/last.pt`` loads, and ``metrics.csv`` parses (every row as wide as the header);
 - ``resume=last.pt`` into the same folder (the dead run's lock must not block it) runs one more batch,
   or to the end of the run for every fifth kill.
@@ -33,6 +34,9 @@ DATA = Path(__file__).parent / "data"
 TARGETS = ("warm_start", "collect", "update", "checkpoint", "evaluate")
 BATCH = 512
 TOTAL = 8 * BATCH
+# a worker spawned just before the kill first finishes importing (seconds on a busy machine), then sees
+# its parent gone and exits: a process still there after this long counts as left running
+LEFTOVER_S = 60.0
 CONFIG = [
     f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "model=mlp", "transforms=none",
     "env.time_limit_s=6", "env.max_distance=15", "logger.tensorboard=false", "train.eval_env=null",
@@ -112,11 +116,11 @@ def kill_once(run: Path, target: str, rng: random.Random, timeout: float = 240.0
     killed_at = time.monotonic()
     hit = status(run)
     leftover = group_alive(proc.pid)
-    while leftover and time.monotonic() - killed_at < 10:
+    while leftover and time.monotonic() - killed_at < LEFTOVER_S:
         time.sleep(0.2)
         leftover = group_alive(proc.pid)
     row = {"target": target, "hit": hit.get("phase", "?"), "frames_at_kill": hit.get("frames", 0),
-           "leftover_processes": len(leftover)}
+           "leftover_processes": len(leftover), "group_gone_s": round(time.monotonic() - killed_at, 1)}
     for pid in leftover:  # do not let one failure spoil the next kills
         os.kill(pid, signal.SIGKILL)
 
@@ -173,11 +177,11 @@ def main() -> None:
         writer.writerows(rows)
     hits = {p: sum(r["hit"] == p for r in rows) for p in TARGETS}
     lines = ["| kill | target | phase hit | frames at kill | last.pt (frames, warm rounds) | metrics rows | "
-             "left processes | resumed to | ok |", "|---|---|---|---|---|---|---|---|---|"]
+             "group gone after | left processes | resumed to | ok |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['kill']} | {r['target']} | {r['hit']} | {r.get('frames_at_kill', '')} | "
                      f"{r.get('last_pt_frames', '-')}, {r.get('last_pt_warm_rounds', '') or '-'} | "
-                     f"{r.get('metrics_rows', '-')} | {r.get('leftover_processes', '-')} | "
+                     f"{r.get('metrics_rows', '-')} | {r.get('group_gone_s', '-')} s | {r.get('leftover_processes', '-')} | "
                      f"{r.get('resumed_frames', '-')} of {r.get('resume_to', '-')} | {'yes' if r.get('ok') else 'NO'} |")
     lines.append("")
     lines.append(f"Phases hit: {hits}; {sum(bool(r.get('ok')) for r in rows)} of {len(rows)} kills passed every check.")
