@@ -105,8 +105,6 @@ def kill_once(run: Path, target: str, rng: random.Random, timeout: float = 240.0
                 if visits >= visit:
                     if target in ("warm_start", "collect"):  # long phases: somewhere inside
                         time.sleep(rng.uniform(0.0, 0.5))
-                    elif target == "evaluate":  # a few short episodes here
-                        time.sleep(rng.uniform(0.0, 0.05))
                     os.kill(proc.pid, signal.SIGKILL)
                     break
             previous = phase
@@ -150,6 +148,8 @@ def main() -> None:
     parser.add_argument("--kills", type=int, default=20)
     parser.add_argument("--out", type=Path, default=Path("runs/fault_injection"))
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--targets", nargs="+", choices=TARGETS, default=list(TARGETS),
+                        help="the phases to kill in, in turn (default: all five)")
     args = parser.parse_args()
     if args.kills < 1:
         parser.error(f"--kills must be >= 1, got {args.kills}")
@@ -162,7 +162,7 @@ def main() -> None:
             import shutil
 
             shutil.rmtree(run)
-        target = TARGETS[k % len(TARGETS)]
+        target = args.targets[k % len(args.targets)]
         row = {"kill": k, **kill_once(run, target, rng)}
         if "last_pt_frames" in row:
             row.update(resume(run, row, to_end=k % 5 == 4))
@@ -175,7 +175,7 @@ def main() -> None:
         writer = csv.DictWriter(f, keys)
         writer.writeheader()
         writer.writerows(rows)
-    hits = {p: sum(r["hit"] == p for r in rows) for p in TARGETS}
+    hits = {p: sum(r["hit"] == p for r in rows) for p in TARGETS if any(r["hit"] == p for r in rows)}
     lines = ["| kill | target | phase hit | frames at kill | last.pt (frames, warm rounds) | metrics rows | "
              "group gone after | left processes | resumed to | ok |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
