@@ -18,7 +18,7 @@ import pytest
 from uav_torchrl.algo.checkpoint import load_checkpoint
 from uav_torchrl.logging.run_lock import RunFolderInUse, RunLock
 
-from .fault_injection import group_alive
+from .fault_injection import group_alive, status
 from .test_train import tiny, uav_train
 
 DATA = Path(__file__).parent / "data"
@@ -37,13 +37,6 @@ def wait_for(predicate, timeout: float, what: str) -> None:
         if time.monotonic() > end:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.05)
-
-
-def phase(run: Path) -> str:
-    try:
-        return json.loads((run / "status.json").read_text())["phase"]
-    except (FileNotFoundError, json.JSONDecodeError):
-        return ""
 
 
 def finished_run(tmp_path: Path) -> tuple[Path, Path, bytes]:
@@ -66,7 +59,7 @@ def test_a_signal_in_the_warm_start_exits_cleanly_and_resume_keeps_the_finished_
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err[-2000:]
     assert "during the warm start after 1 of 3 rounds" in err and "continues from round 1" in err
-    assert phase(run) == "done" and not group_alive(proc.pid)
+    assert status(run).get("phase") == "done" and not group_alive(proc.pid)
     state = load_checkpoint(run / "checkpoints" / "last.pt")
     assert state["extra"]["warm_start_rounds"] == 1 and state["frames"] == 0
     resumed = uav_train(*tiny(run, 512, *WARM), f"resume={run / 'checkpoints' / 'last.pt'}", cwd=tmp_path)

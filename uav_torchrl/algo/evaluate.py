@@ -150,6 +150,14 @@ def run_torchrl_episodes(env, actor, seed: int, count: int | None = None, max_st
     return results[:count]
 
 
+def run_torchrl_rounds(env, actor, episodes: int, seed: int):
+    """``episodes`` deterministic episodes from seeds ``seed, seed + 1, ...``, flown as many at a time as
+    ``env`` holds (``run_torchrl_episodes``); yields each round's results."""
+    batch = env.batch_size.numel()
+    for start in range(0, episodes, batch):
+        yield run_torchrl_episodes(env, actor, seed + start, min(batch, episodes - start))
+
+
 def _episode_result(race: GateRaceEnv, seed: int, steps: int, last, lap: float, rival_lap: float, path: list,
                     rival_path: list) -> EpisodeResult:
     """An ``EpisodeResult`` from the ``("next", ...)`` entries of an episode's last step, read when it ends."""

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from .evaluate import run_torchrl_episodes
+from .evaluate import run_torchrl_rounds
 
 
 def _finished(td: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -54,10 +54,7 @@ def evaluate_policy(env, actor, episodes: int, seed: int) -> dict[str, float]:
     ``env`` is one env, or a batch of N (``make_torchrl_env(num_envs=N)``): then N episodes fly at once,
     the same episodes as one env flies them in turn (``run_torchrl_episodes``).
     """
-    batch = env.batch_size.numel()
-    results = []
-    for start in range(0, episodes, batch):
-        results += run_torchrl_episodes(env, actor, seed + start, min(batch, episodes - start))
+    results = [r for flown in run_torchrl_rounds(env, actor, episodes, seed) for r in flown]
     laps = [r.lap_time_s for r in results if r.completed]
     return {
         "return": float(np.mean([r.episode_return for r in results])),

@@ -28,7 +28,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from ..algo.checkpoint import load_checked, policy_from_state, shipped_weights_digests
-from ..algo.evaluate import run_episode, run_torchrl_episodes, summarize
+from ..algo.evaluate import run_episode, run_torchrl_episodes, run_torchrl_rounds, summarize
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
 from ..envs.observation import LAYOUT_PARAMS
@@ -52,7 +52,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         rival["enabled"] = rival["enabled"] and cfg.baseline.with_rival  # at the same limits: the same line
         env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
         policy = BaselinePolicy(env, cfg.baseline.planner(cfg.rival), tracking=cfg.baseline.tracking)
-        unwrapped, batch = env, 1  # the planner flies the Gymnasium env, one episode at a time
+        unwrapped = env  # the planner flies the Gymnasium env, one episode at a time
     else:
         weights = shipped_weights_digests()  # hashed once: checked against the checkpoint, then in eval.json
         state, weights_mismatch = load_checked(cfg.checkpoint, weights)
@@ -71,10 +71,10 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     bar_width = unwrapped.params.world.gate_bar_width
     commit = git_commit() if cfg.record else ""
 
-    def episodes(seed: int, index: int, count: int) -> list:
-        """Episodes ``index .. index + count - 1`` from seeds ``seed ..``: a batch of a checkpoint's, else one."""
+    def episode(seed: int, index: int) -> list:
+        """Episode ``index`` from ``seed``, one at a time: the planner's, or a recorded one."""
         if not cfg.record:
-            return [run_episode(env, policy, seed)] if is_baseline else run_torchrl_episodes(env, actor, seed, count)
+            return [run_episode(env, policy, seed)]
         meta = {"seed": seed, "episode": index, "checkpoint": cfg.checkpoint, "git_commit": commit, "config": to_dict(cfg)}
         with EpisodeRecorder(out_dir / "episodes" / f"ep_{index}.mcap", meta, bar_width=bar_width) as rec:
             if is_baseline:
@@ -101,8 +101,11 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     results = []
     frames, start = 0, time.perf_counter()
     bar = tqdm(total=cfg.episodes, desc="eval", unit="ep")
-    for i in range(0, cfg.episodes, batch):
-        flown = episodes(cfg.seed + i, i, min(batch, cfg.episodes - i))
+    if is_baseline or cfg.record:
+        rounds = (episode(cfg.seed + i, i) for i in range(cfg.episodes))
+    else:  # a checkpoint's episodes, num_envs at a time
+        rounds = run_torchrl_rounds(env, actor, cfg.episodes, cfg.seed)
+    for flown in rounds:
         results += flown
         frames += sum(r.steps for r in flown)
         done = sum(r.completed for r in results)
