@@ -146,18 +146,19 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
             rounds, data = load_demonstrations(Path(cfg.resume).parent / DEMOS_FILE)
             resumed = (rounds[:warm_rounds], data[:rounds[warm_rounds - 1]["frames"]])
 
+        kept = {"rounds": warm_rounds or 0, "checkpoint": cfg.resume}  # the finished rounds, and where they are
+
         def save_round(rounds: list[dict], data) -> None:
             status.set("checkpoint", file=DEMOS_FILE)
             save_demonstrations(ckpt_dir / DEMOS_FILE, rounds, data)
-            checkpoint("last.pt", warm_start_rounds=len(rounds))
+            kept.update(rounds=len(rounds), checkpoint=checkpoint("last.pt", warm_start_rounds=len(rounds)))
 
         status.set(phase)
         try:
             warm_start(make_env, actor, cfg, out_dir, save_round, resumed)
         except KeyboardInterrupt:
-            done = load_checkpoint(ckpt_dir / "last.pt")["extra"]["warm_start_rounds"] if \
-                (ckpt_dir / "last.pt").is_file() else 0
-            how = (f"resume={ckpt_dir / 'last.pt'} continues from round {done}" if done else
+            done = kept["rounds"]
+            how = (f"resume={kept['checkpoint']} continues from round {done}" if done else
                    "no round had finished: run the command again")
             print(f"uav-train: interrupted ({stop.signal_name or 'SIGINT'}) during the warm start after {done} of "
                   f"{warm.rounds} rounds; {how}", file=sys.stderr)
