@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from uav_torchrl.algo.checkpoint import load_checkpoint
+from uav_torchrl.algo.guard import Stop
 from uav_torchrl.logging.run_lock import RunFolderInUse, RunLock
 
 from .fault_injection import group_alive, status
@@ -67,6 +68,23 @@ def test_a_signal_in_the_warm_start_exits_cleanly_and_resume_keeps_the_finished_
     rounds = json.loads((run / "warm_start.json").read_text())["rounds"]
     assert [r["frames"] for r in rounds] == [1000, 2000, 3000]  # round 0 kept, rounds 1 and 2 flown after
     assert json.loads((run / "summary.json").read_text())["frames"] == 512
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_inside_a_held_block_is_raised_when_the_block_ends(signum):
+    stop = Stop(urgent=True)
+    try:
+        finished = []
+        with pytest.raises(KeyboardInterrupt):
+            with stop.held():
+                os.kill(os.getpid(), signum)
+                time.sleep(0.05)  # the handler has run by now: the block goes on regardless
+                finished.append("after the signal")
+        assert finished == ["after the signal"] and stop.requested
+        with stop.held():  # the deferred raise is spent: a quiet block ends quietly
+            pass
+    finally:
+        stop.restore()
 
 
 def test_sigint_in_the_ppo_loop_saves_last_and_leaves_no_worker(tmp_path):

@@ -4,7 +4,8 @@
   where the shell started the process with it ignored (background jobs of a non-interactive shell).
   ``urgent=True`` (the warm start, whose rounds last minutes): a signal raises ``KeyboardInterrupt`` at
   once; otherwise (the PPO loop) SIGTERM only sets ``requested``, checked between batches, and SIGINT
-  still raises.
+  still raises. ``with stop.held():`` defers that raise to the end of the block, so what a block writes
+  and the bookkeeping that names it (the warm start's finished rounds) happen together or not at all.
 - ``Watchdog``: a thread that interrupts the main thread when a wait for the workers' data lasts more
   than ``timeout_s`` or a worker process died; ``failure`` then says which, for the error message.
 - ``check_finite``: a non-finite loss or gradient norm raises ``TrainingDiverged`` before the optimiser
@@ -16,6 +17,7 @@
 from __future__ import annotations
 
 import _thread
+import contextlib
 import math
 import os
 import signal
@@ -45,11 +47,28 @@ class Stop:
         self.requested = False
         self.signal_name = ""
         self.urgent = urgent
+        self._holding = False
+        self._pending = False  # a raise deferred by held()
         self._old = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def _handler(self, signum, frame):
         self.requested, self.signal_name = True, signal.Signals(signum).name
         if self.urgent or signum == signal.SIGINT:
+            if self._holding:
+                self._pending = True
+            else:
+                raise KeyboardInterrupt(self.signal_name)
+
+    @contextlib.contextmanager
+    def held(self):
+        """A block that a signal does not cut: its ``KeyboardInterrupt`` is raised when the block ends."""
+        self._holding, self._pending = True, False
+        try:
+            yield
+        finally:
+            self._holding = False
+        if self._pending:
+            self._pending = False
             raise KeyboardInterrupt(self.signal_name)
 
     def restore(self) -> None:

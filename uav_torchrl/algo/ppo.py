@@ -149,9 +149,10 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
         kept = {"rounds": warm_rounds or 0, "checkpoint": cfg.resume}  # the finished rounds, and where they are
 
         def save_round(rounds: list[dict], data) -> None:
-            status.set("checkpoint", file=DEMOS_FILE)
-            save_demonstrations(ckpt_dir / DEMOS_FILE, rounds, data)
-            kept.update(rounds=len(rounds), checkpoint=checkpoint("last.pt", warm_start_rounds=len(rounds)))
+            with stop.held():  # a signal here waits until the files and ``kept`` agree
+                status.set("checkpoint", file=DEMOS_FILE)
+                save_demonstrations(ckpt_dir / DEMOS_FILE, rounds, data)
+                kept.update(rounds=len(rounds), checkpoint=checkpoint("last.pt", warm_start_rounds=len(rounds)))
 
         status.set(phase)
         try:
