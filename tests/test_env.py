@@ -140,3 +140,28 @@ def test_gate_and_start_jitter_stay_in_bounds():
         sx, sy = nominal.start[:2]
         assert abs(info["position"][0] - sx) <= 0.5 and abs(info["position"][1] - sy) <= 0.5
     assert moved
+
+
+def test_heading_frame_state_is_the_world_turned_by_the_yaw_and_the_body_frame_state_is_unchanged():
+    action = np.array([0.8, 0.2, 0.1, 0.3], np.float32)  # accelerating, climbing and turning: the body tilts
+    states = {}
+    for frame in ("body", "heading"):
+        env = make_env(spawn="random_segment", state_frame=frame)
+        obs, _ = env.reset(seed=3)
+        for _ in range(20):
+            obs, *_ = env.step(action)
+        states[frame] = obs["state"]
+        s = env.agent_state()
+        rot = np.asarray(s.rot).reshape(3, 3)
+        gate = env.track.gates[env.progress.next_gate]
+        c, si = math.cos(s.yaw), math.sin(s.yaw)
+        to_heading = np.array([[c, si, 0.0], [-si, c, 0.0], [0.0, 0.0, 1.0]])  # world -> heading frame
+        frame_of = {"body": rot.T, "heading": to_heading}[frame]
+        np.testing.assert_allclose(obs["state"][0:3], frame_of @ np.asarray(s.vel), atol=1e-4)
+        np.testing.assert_allclose(obs["state"][13:16], frame_of @ (gate.centre - np.asarray(s.pos)), atol=1e-4)
+        np.testing.assert_allclose(obs["state"][16:19], frame_of @ gate.normal, atol=1e-5)
+        up = {"body": -rot[2], "heading": to_heading @ rot[:, 2]}[frame]  # gravity in the body / thrust axis
+        np.testing.assert_allclose(obs["state"][3:6], up, atol=1e-5)
+        assert np.linalg.norm(up[:2]) > 0.1  # the body is tilted: the frames differ
+    np.testing.assert_array_equal(states["body"][6:13], states["heading"][6:13])  # rates and last action
+    assert not np.allclose(states["body"][13:16], states["heading"][13:16], atol=1e-2)

@@ -224,7 +224,7 @@ def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
     out = tmp_path / "run"
     proc = uav_train(*tiny(out, 256, "algo.warm_start.frames=300", "algo.warm_start.rounds=2",
                            "algo.warm_start.epochs=2", "algo.warm_start.critic_batches=1", "collector.workers=1",
-                           "env.observed_gates=3"), cwd=tmp_path)
+                           "env.observed_gates=3", "env.state_frame=heading"), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     warm = json.loads((out / "warm_start.json").read_text())
     assert [r["flown_by"] for r in warm["rounds"]] == ["teacher", "student"] and warm["rounds"][-1]["frames"] == 300
@@ -232,13 +232,13 @@ def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
     header, row0 = first[0].split(","), first[1].split(",")
     assert row0[0] == "0" and row0[header.index("eval/gates")] != ""
     assert (out / "checkpoints" / "best.pt").is_file()
-    # uav-eval takes the observation layout the policy was trained with (3 observed gates; its default is 2)
+    # uav-eval takes the observation layout the policy was trained with (3 observed gates, the heading frame)
     ev = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={out / 'checkpoints' / 'best.pt'}",
                          "episodes=1", "rival=none", f"env.track_file={DATA / 'two_gates.yaml'}", "env.time_limit_s=3",
                          "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True,
                         text=True, timeout=600)
     assert ev.returncode == 0, ev.stderr[-3000:]
-    assert "trained with env.observed_gates=3" in ev.stdout
+    assert "trained with env.observed_gates=3" in ev.stdout and "trained with env.state_frame=heading" in ev.stdout
 
 
 def test_shipped_checkpoint_flies_a_lap_from_a_fresh_clone(tmp_path):

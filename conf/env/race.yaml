@@ -46,4 +46,5 @@ spawn: start                 # start (the paper) | random_segment
 start_jitter: {position_m: 0.0, yaw_deg: 0.0}
 gate_jitter: {position_m: 0.0, yaw_deg: 0.0}
 observed_gates: 2            # next gates in the state vector
+state_frame: body            # body | heading (the action's frame: velocity and gates turned by the yaw alone)
 track_file: null             # a track YAML that replaces the `track` group

@@ -59,8 +59,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         actor, critic, train_config = policy_from_state(state)
         model = build(ModelParams, train_config["model"], "model")
         env_config = to_dict(cfg)
-        for key in LAYOUT_PARAMS:  # the policy's input size depends on them
-            trained, asked = train_config.get("env", {}).get(key, env_config["env"][key]), env_config["env"][key]
+        for key, before in LAYOUT_PARAMS.items():  # the policy's input depends on them
+            trained, asked = train_config.get("env", {}).get(key, before), env_config["env"][key]
             if asked != trained:
                 print(f"uav-eval: the checkpoint was trained with env.{key}={trained}; evaluating with it (not {asked})")
                 env_config["env"][key] = trained

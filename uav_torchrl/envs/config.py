@@ -12,6 +12,7 @@ from ..sim.controller import ControllerGains
 from ..sim.quadrotor import QuadrotorParams
 from ..sim.track import Track, TrackError, load_track, random_track, track_from_dict
 from ..sim.world_params import WorldParams
+from .observation import STATE_FRAMES
 
 SPAWNS = ("start", "random_segment", "mixed")
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
@@ -57,11 +58,14 @@ class EnvParams:
     start_jitter: JitterParams = field(default_factory=JitterParams)
     gate_jitter: JitterParams = field(default_factory=JitterParams)
     observed_gates: int = 2  # next gates in the state vector
+    state_frame: str = "body"  # "body" or "heading": the frame of the state vector (envs/observation.py)
     track_file: Optional[str] = None  # a track YAML that replaces the `track` group
 
     def __post_init__(self) -> None:
         if self.spawn not in SPAWNS:
             raise ValueError(f"env.spawn must be one of {SPAWNS}, got {self.spawn!r}")
+        if self.state_frame not in STATE_FRAMES:
+            raise ValueError(f"env.state_frame must be one of {STATE_FRAMES}, got {self.state_frame!r}")
         if self.laps < 1 or self.observed_gates < 1:
             raise ValueError(f"env.laps and env.observed_gates must be >= 1, got {self.laps}, {self.observed_gates}")
         if self.max_distance <= 0 or self.time_limit_s <= 0:

@@ -3,9 +3,9 @@
 Observation (``gymnasium.spaces.Dict``)
     ``lidar.points`` (R, 3) float32, body-frame returns with sensor noise (zeros where no return);
     ``lidar.mask`` (R,) MultiBinary, the ray returned; ``state`` (S,) float32, S = 13 + 6 * observed_gates:
-    body-frame velocity (3, m/s), gravity direction in the body frame (3), body rates (3, rad/s),
-    last action (4), then for each of the next ``observed_gates`` gates its centre (3, m) and flight
-    direction (3) in the body frame.
+    velocity (3, m/s), gravity direction (3), body rates (3, rad/s), last action (4), then for each of
+    the next ``observed_gates`` gates its centre (3, m) and flight direction (3), in the body frame
+    (``env.state_frame=heading``: in the heading frame, with the body z axis for the gravity direction).
 Action
     Box(-1, 1, (4,)): velocity command (vx, vy, vz) in the heading frame (yaw only) times
     ``env.action.max_speed`` with the speed clipped to that norm, and yaw rate times ``max_yaw_rate``.
@@ -33,6 +33,7 @@ Config (``conf/env/race.yaml`` unless noted; defaults)
     ``env.spawn``                           ``start`` | ``random_segment`` | ``mixed`` (1/2 each)
     ``env.start_jitter``, ``gate_jitter``   ``{position_m, yaw_deg}``, both 0
     ``env.observed_gates``                  2
+    ``env.state_frame``                     ``body`` | ``heading`` (the action's frame)
     ``env.track_file`` / ``track=``         a YAML path / ``soccer_easy``, ``soccer_medium``, ``random``
     ``lidar.*`` (``conf/lidar/``)           16 x 48 rays, 90 deg, 0.3-40 m, noise on
     ``rival.*`` (``conf/rival/``)           spline baseline at 10 m/s, 5 m/s^2; ``rival=none``
@@ -288,7 +289,7 @@ class GateRaceEnv(gym.Env):
         s = self.world.state(0)
         dist, labels = self.world.cast()[:2] if hits is None else hits
         scan = scan_from_hits(dist, labels, self._dirs32, self.lidar_params, rng)
-        state = state_vector(s, self.last_action, self.upcoming_gates())
+        state = state_vector(s, self.last_action, self.upcoming_gates(), self.params.state_frame)
         obs = {"lidar": {"points": scan.points, "mask": scan.mask.astype(np.int8)}, "state": state}
         info["truth_points"] = scan.truth_points
         info["truth_labels"] = scan.truth_labels
