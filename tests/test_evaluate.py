@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from uav_torchrl.algo.evaluate import run_torchrl_episodes
-from uav_torchrl.algo.rollout_stats import evaluate_policy
+from uav_torchrl.algo.rollout_stats import episode_stats, evaluate_policy
 from uav_torchrl.envs.torchrl_env import EnvFactory
 from uav_torchrl.models.policy import ModelParams, make_actor_critic
 
@@ -44,3 +44,18 @@ def test_the_periodic_evaluation_gives_the_same_summary_batched(actor):
     assert a.keys() == b.keys() and a["gates"] == b["gates"] and a["crash_rate"] == b["crash_rate"]
     assert a["return"] == pytest.approx(b["return"], rel=1e-3)
     one.close(), batch.close()
+
+
+def test_training_episode_stats_count_crashed_lost_and_timed_out_episodes_apart():
+    # climbing at full speed from the start: lost beyond 3 m of the first gate; hovering: the 1 s time limit
+    climb = torch.tensor([0.0, 0.0, 1.0, 0.0])
+    lost = EnvFactory({"env": {**CFG["env"], "max_distance": 3.0, "start_jitter": {}}})()
+    rollout = lost.rollout(60, policy=lambda td: td.set("action", climb), break_when_any_done=True)
+    stats = episode_stats(rollout)
+    assert stats["train/episodes"] == 1 and stats["train/lost_rate"] == 1.0 and stats["train/crash_rate"] == 0.0
+    timed = EnvFactory({"env": {**CFG["env"], "time_limit_s": 1.0, "start_jitter": {}}})()
+    rollout = timed.rollout(60, policy=lambda td: td.set("action", torch.zeros(4)), break_when_any_done=True)
+    stats = episode_stats(rollout)
+    assert stats["train/episodes"] == 1 and stats["train/lost_rate"] == 0.0 and stats["train/crash_rate"] == 0.0
+    assert rollout.shape[0] == 20  # 1 s at 20 Hz
+    lost.close(), timed.close()

@@ -12,7 +12,7 @@ from .evaluate import run_torchrl_rounds
 
 
 def _finished(td: TensorDictBase) -> dict[str, torch.Tensor]:
-    """Per finished episode: return, gates passed, completed (the env's verdict), crashed."""
+    """Per finished episode: return, gates passed, completed (the env's verdict), crashed, lost."""
     nxt = td["next"]
     done = nxt["done"].squeeze(-1)
     race = nxt["race"]
@@ -22,6 +22,7 @@ def _finished(td: TensorDictBase) -> dict[str, torch.Tensor]:
         "gates": race["gates_passed"][done].float(),
         "completed": race["completed"][done].float(),
         "crashed": crashed.float(),
+        "lost": race["lost"][done].float(),
         "lap_time_s": race["lap_time_s"][done],
     }
 
@@ -38,6 +39,7 @@ def episode_stats(batch: TensorDictBase) -> dict[str, float]:
         "train/gates": float(ep["gates"].mean()),
         "train/completion_rate": float(ep["completed"].mean()),
         "train/crash_rate": float(ep["crashed"].mean()),
+        "train/lost_rate": float(ep["lost"].mean()),
     }
 
 
