@@ -33,6 +33,7 @@ TABLE = [  # (what is built, how, the exception, words the one line must hold: t
     ("JitterParams", lambda: JitterParams(position_m=-1), ValueError, [">= 0", "position_m=-1"]),
     ("EnvParams.spawn", lambda: EnvParams(spawn="sideways"), ValueError, ["env.spawn must be one of", "'sideways'"]),
     ("EnvParams.state_frame", lambda: EnvParams(state_frame="world"), ValueError, ["env.state_frame must be one of", "'world'"]),
+    ("EnvParams.gate_scales", lambda: EnvParams(gate_scales=[1.0, 0.1]), ValueError, ["env.gate_scales must be", "[1.0, 0.1]"]),
     ("EnvParams.time_limit_s", lambda: EnvParams(time_limit_s=0), ValueError, ["time_limit_s must be > 0", "0"]),
     ("EnvParams.laps", lambda: EnvParams(laps=0), ValueError, ["env.laps", ">= 1", "got 0"]),
     ("RewardParams", lambda: RewardParams(crash=NAN), ValueError, ["reward.crash must be finite", "nan"]),

@@ -165,3 +165,19 @@ def test_heading_frame_state_is_the_world_turned_by_the_yaw_and_the_body_frame_s
         assert np.linalg.norm(up[:2]) > 0.1  # the body is tilted: the frames differ
     np.testing.assert_array_equal(states["body"][6:13], states["heading"][6:13])  # rates and last action
     assert not np.allclose(states["body"][13:16], states["heading"][13:16], atol=1e-2)
+
+
+def test_gate_scales_draw_a_size_per_episode_and_a_scaled_gate_lets_an_offset_drone_through():
+    # a straight line 0.9 m to the side of the gates' centres: into the bar of a 1.6 m gate, through a 3.2 m one
+    track = straight_track(start=(0.0, 0.9, 2.0, 0.0))
+    outcomes = {}
+    for scales in ([1.0], [2.0]):
+        env = make_env(track, noise=False, gate_scales=scales)
+        env.reset(seed=0)
+        infos, terminated, _ = fly(env, np.array([0.4, 0.0, 0.0, 0.0], np.float32), 80)
+        outcomes[scales[0]] = (infos[-1]["crash_cause"], infos[-1]["gates_passed"], env.track.gates[0].size)
+    assert outcomes[1.0] == ("gate", 0, 1.6)
+    assert outcomes[2.0][1] >= 1 and outcomes[2.0][0] == "" and outcomes[2.0][2] == pytest.approx(3.2)
+    env = make_env(track, gate_scales=[1.0, 1.5])
+    sizes = {(env.reset(seed=s), env.track.gates[0].size)[1] for s in range(12)}
+    assert sorted(round(s, 6) for s in sizes) == [1.6, 2.4]

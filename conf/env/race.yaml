@@ -45,6 +45,7 @@ max_steps: null              # truncation; null = time_limit_s * control_hz
 spawn: start                 # start (the paper) | random_segment
 start_jitter: {position_m: 0.0, yaw_deg: 0.0}
 gate_jitter: {position_m: 0.0, yaw_deg: 0.0}
+gate_scales: [1.0]           # per episode, every gate's opening x one of these, drawn uniformly
 observed_gates: 2            # next gates in the state vector
 state_frame: body            # body | heading (the action's frame: velocity and gates turned by the yaw alone)
 track_file: null             # a track YAML that replaces the `track` group

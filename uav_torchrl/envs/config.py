@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
@@ -57,6 +58,9 @@ class EnvParams:
     spawn: str = "start"  # "start" (the paper), "random_segment", or "mixed" (each with probability 1/2)
     start_jitter: JitterParams = field(default_factory=JitterParams)
     gate_jitter: JitterParams = field(default_factory=JitterParams)
+    # each episode's gate openings are scaled by one of these, drawn uniformly (easier gates for learning
+    # from scratch); a single value draws nothing
+    gate_scales: tuple[float, ...] = (1.0,)
     observed_gates: int = 2  # next gates in the state vector
     state_frame: str = "body"  # "body" or "heading": the frame of the state vector (envs/observation.py)
     track_file: Optional[str] = None  # a track YAML that replaces the `track` group
@@ -64,6 +68,10 @@ class EnvParams:
     def __post_init__(self) -> None:
         if self.spawn not in SPAWNS:
             raise ValueError(f"env.spawn must be one of {SPAWNS}, got {self.spawn!r}")
+        scales = list(self.gate_scales)
+        if not scales or not all(math.isfinite(k) and 0.5 <= k <= 4.0 for k in scales):
+            raise ValueError(f"env.gate_scales must be a non-empty list of numbers in [0.5, 4], got {scales}")
+        self.gate_scales = tuple(float(k) for k in scales)
         if self.state_frame not in STATE_FRAMES:
             raise ValueError(f"env.state_frame must be one of {STATE_FRAMES}, got {self.state_frame!r}")
         if self.laps < 1 or self.observed_gates < 1:

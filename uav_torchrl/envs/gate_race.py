@@ -32,6 +32,7 @@ Config (``conf/env/race.yaml`` unless noted; defaults)
     ``env.time_limit_s``, ``env.max_steps`` 300 s, null (= time limit x control rate)
     ``env.spawn``                           ``start`` | ``random_segment`` | ``mixed`` (1/2 each)
     ``env.start_jitter``, ``gate_jitter``   ``{position_m, yaw_deg}``, both 0
+    ``env.gate_scales``                     [1.0]: one drawn per episode scales every gate's opening
     ``env.observed_gates``                  2
     ``env.state_frame``                     ``body`` | ``heading`` (the action's frame)
     ``env.track_file`` / ``track=``         a YAML path / ``soccer_easy``, ``soccer_medium``, ``random``
@@ -56,7 +57,7 @@ from ..sim.quadrotor import DroneState
 from ..sim.race import RaceProgress
 from ..sim.rival import RivalParams
 from ..sim.rival_flight import Rival
-from ..sim.track import Track, jitter_track
+from ..sim.track import Track, jitter_track, scale_gates
 from ..sim.world import RaceWorld
 from ..sim.world_params import StepResult
 from ..sim.world_slot import WorldSlot
@@ -130,6 +131,8 @@ class GateRaceEnv(gym.Env):
         p = self.params
         track = self.tracks.track(rng)
         track = jitter_track(track, rng, p.gate_jitter.position_m, p.gate_jitter.yaw_deg)
+        scales = p.gate_scales  # one value draws nothing: the random streams stay those of the nominal track
+        track = scale_gates(track, scales[0] if len(scales) == 1 else scales[int(rng.integers(len(scales)))])
         if track != self.track or not self.world.gate_ids:
             self.world.set_track(track)
         self.track = track

@@ -153,6 +153,13 @@ def jitter_track(track: Track, rng: np.random.Generator, position_m: float, yaw_
     return replace(track, gates=gates)
 
 
+def scale_gates(track: Track, scale: float) -> Track:
+    """Every gate's opening times ``scale`` (centres, directions and the frame bars' width unchanged)."""
+    if scale == 1.0:
+        return track
+    return replace(track, gates=tuple(replace(g, size=g.size * scale) for g in track.gates))
+
+
 def random_track(
     rng: np.random.Generator,
     n_gates: int = 12,
