@@ -1,13 +1,17 @@
 """Tracks: the shipped layouts, the random generator, and clear errors for invalid track files."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from uav_torchrl.envs.baseline import BaselinePolicy
 from uav_torchrl.envs.config import TrackSource
 from uav_torchrl.sim.track import TrackError, load_track, random_track
+
+from .conftest import make_env
 
 
 def signed_area(track) -> float:
@@ -98,3 +102,31 @@ def test_missing_track_file_and_unknown_track_name():
         TrackSource(None, track_file="/no/such/track.yaml")
     with pytest.raises(TrackError, match="unknown track 'nope'"):
         TrackSource("nope")
+
+
+HELD_OUT = sorted((Path(__file__).resolve().parents[1] / "conf" / "track" / "held_out").glob("*.yaml"))
+
+
+def test_held_out_tracks_are_valid_and_no_training_config_names_them():
+    assert len(HELD_OUT) >= 5
+    for path in HELD_OUT:
+        track = load_track(path)
+        assert len(track.gates) >= 10 and signed_area(track) > 0  # counter-clockwise, as the race is flown
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    for cfg in [conf / "train.yaml", *(conf / "experiment").glob("*.yaml")]:
+        assert "held_out" not in cfg.read_text(), f"{cfg} trains on a held-out track"
+
+
+@pytest.mark.parametrize("path", HELD_OUT, ids=[p.stem for p in HELD_OUT])
+def test_the_baseline_planner_laps_each_held_out_track(path):
+    """What the rival can fly: the planner at its 10 m/s laps every held-out track without a collision."""
+    env = make_env(noise=False, track_file=str(path))
+    env.reset(seed=0)
+    planner = BaselinePolicy(env)
+    planner.reset()
+    for _ in range(int(60 * 20)):
+        *_, terminated, truncated, info = env.step(planner())
+        if terminated or truncated:
+            break
+    assert info["completed"] and not info["crashed"], (path.stem, info["gates_passed"], info["crash_cause"])
+    env.close()

@@ -118,8 +118,10 @@ def rival_start(track: Track, offset) -> tuple[np.ndarray, float]:
     return np.array([x + c * dx - s * dy, y + s * dx + c * dy, z + dz]), yaw
 
 
-def baseline_path(track: Track, start: np.ndarray, yaw: float, laps: int, params: RivalParams, first_gate: int = 0) -> TimedPath:
-    """Spline from ``start`` through ``laps`` laps of gate centres (from ``first_gate``) and out past the last."""
+def baseline_path(track: Track, start: np.ndarray, yaw: float, laps: int, params: RivalParams, first_gate: int = 0,
+                  exit_m: float = 5.0) -> TimedPath:
+    """Spline from ``start`` through ``laps`` laps of gate centres (from ``first_gate``) and ``exit_m`` past the
+    last, where it stops."""
     centres = track.centres
     n = len(centres)
     order = [(first_gate + k) % n for k in range(laps * n)]
@@ -128,7 +130,7 @@ def baseline_path(track: Track, start: np.ndarray, yaw: float, laps: int, params
     climb = start + 0.2 * heading * np.linalg.norm(first[:2] - start[:2])
     climb[2] = max(start[2], first[2])
     last = track.gates[order[-1]]
-    exit_point = last.centre + 5.0 * last.normal
+    exit_point = last.centre + exit_m * last.normal
     waypoints = np.concatenate([start[None], climb[None], centres[order], exit_point[None]])
     return TimedPath(catmull_rom(waypoints), params.max_speed, params.max_accel)
 

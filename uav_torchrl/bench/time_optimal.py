@@ -1,0 +1,67 @@
+"""A time-optimal lap estimate under the env's limits, to judge a lap time against.
+
+In: a track, the action's speed cap (``env.action.max_speed``), the controller's tilt limit and the
+drone's drag. Out: the lap time of a point mass flying the planner's spline (start, climb, the gate centres
+in order, then straight on) from a standstill, with the speed capped and the acceleration within a budget shared by the
+tangential and centripetal parts (the friction circle), timed like the race: from t = 0 to the last gate.
+
+The acceleration budget is the horizontal acceleration the tilt limit allows at constant height,
+``g * tan(max_tilt)`` (17.0 m/s^2 at 60 deg: the thrust, 4.2x the weight, is not the limit), less the drag
+at the speed cap for the "with drag" figure. What the estimate leaves out makes it neither bound exactly:
+the path is the centreline spline (a racer cuts the turns inside the 1.6 m openings: faster), the attitude
+and motor lags are ignored (slower), and the climbs are taken at the same budget.
+
+``python -m uav_torchrl.bench.time_optimal [track name or YAML path]`` prints both figures (soccer_easy).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from ..envs.config import TrackSource
+from ..sim.controller import ControllerGains
+from ..sim.quadrotor import GRAVITY, QuadrotorParams
+from ..sim.rival import RivalParams, baseline_path
+from ..sim.track import Track
+
+__all__ = ["lap_time_estimate"]
+
+
+def lap_time_estimate(track: Track, max_speed: float = 15.0, max_accel: float | None = None) -> float:
+    """Seconds from a standstill at the track's start to the last gate centre, on the planner's spline.
+
+    ``max_accel`` (m/s^2) defaults to the tilt limit's ``g * tan(max_tilt)``."""
+    if max_accel is None:
+        max_accel = GRAVITY * math.tan(math.radians(ControllerGains().max_tilt_deg))
+    if not (max_speed > 0 and max_accel > 0):
+        raise ValueError(f"max_speed and max_accel must be > 0, got {max_speed}, {max_accel}")
+    x, y, z, yaw_deg = track.start
+    # run out far past the last gate: the race's timer stops there, so the estimate does not brake for it
+    path = baseline_path(track, np.array([x, y, z]), math.radians(yaw_deg), 1,
+                         RivalParams(max_speed=max_speed, max_accel=max_accel), exit_m=4 * max_speed ** 2 / max_accel)
+    last = track.gates[-1].centre
+    at_last = int(np.argmin(np.linalg.norm(path.positions - last, axis=1)))
+    return float(path.times[at_last])
+
+
+def drag_at(speed: float, params: QuadrotorParams | None = None) -> float:
+    """Deceleration (m/s^2) of the horizontal body drag at ``speed``."""
+    params = params or QuadrotorParams()
+    return params.drag_xy * speed / params.mass
+
+
+def main(argv: list[str]) -> None:
+    name = argv[0] if argv else "soccer_easy"
+    track = TrackSource(name).track(np.random.default_rng(0))
+    tilt = GRAVITY * math.tan(math.radians(ControllerGains().max_tilt_deg))
+    no_drag = lap_time_estimate(track, 15.0, tilt)
+    with_drag = lap_time_estimate(track, 15.0, tilt - drag_at(15.0))
+    print(f"{track.name}: time-optimal lap estimate {no_drag:.2f} s at 15 m/s and {tilt:.1f} m/s^2 "
+          f"(the tilt limit), {with_drag:.2f} s with the drag at 15 m/s taken off ({tilt - drag_at(15.0):.1f} m/s^2)")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
