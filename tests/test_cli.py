@@ -122,6 +122,8 @@ def test_every_experiment_preset_composes_into_a_valid_training_config():
     assert curriculum.algo.warm_start.frames > 0  # the default recipe, on procedural tracks
     scratch = configs["scratch"]  # no planner in the learning signal: no warm start
     assert scratch.algo.warm_start.frames == 0 and scratch.env.spawn == "random_segment"
+    assert scratch.env.state_frame == "heading" and len(scratch.env.gate_scales) > 1
+    assert scratch.eval_env_params().gate_scales == (1.0,)  # judged on the nominal gates
 
 
 def test_the_same_uav_eval_command_twice_gives_identical_episode_rows(tmp_path):

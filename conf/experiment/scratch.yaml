@@ -1,30 +1,41 @@
 # @package _global_
 # PPO from scratch: no planner anywhere in the agent's learning signal (no warm start, no teacher labels
 # or actions; the rival flies as in every task). The frozen pretrained encoder is allowed: perception,
-# not behaviour. Work in progress (issue 17): the choices below are the first probe's, README "PPO from
-# scratch" reports what they gave.
-# - spawns over the whole lap, short episodes: every segment is practised from the first batch;
-# - a larger gate bonus and a smaller crash penalty than the imitation recipe: with crash 10 and bonus 2,
-#   PPO from scratch settled on hovering (a crash costs more than the progress it risks);
-# - an exploration std that starts large and shrinks by schedule, a larger step than fine-tuning.
+# not behaviour. Work in progress (issue 17); docs/scratch.md has the probes behind each choice:
+# - the state in the heading frame, the action's: "fly at the gate" is then a linear map (in the body
+#   frame a pitched drone sees the gate ahead above it);
+# - gate openings scaled x1, x1.5 or x2 per episode: the exploration noise PPO needs to move its mean
+#   crashes at almost every 1.6 m gate (a scripted pilot with std 0.15 passes 2.8 gates an episode at
+#   x1, 9.1 at x1.5); with x1 only, every probe settled on parking in front of the first gate;
+# - a small exploration std (0.15 -> 0.05) and a time cost (0.5 a second): with std 0.3 the noise alone
+#   climbs the drone away (the thrust saturates upwards sooner than downwards);
+# - spawns over the whole lap, short episodes; a larger gate bonus and a smaller crash penalty than the
+#   imitation recipe's;
+# - 4096 frames a batch in minibatches of 256: 4x the updates per frame of 8192 / 1024, which learned
+#   ~2x faster per frame.
+# The periodic evaluation flies the nominal gates from the start, which these spawns never practise.
 env:
   spawn: random_segment
   time_limit_s: 20.0
+  state_frame: heading
+  gate_scales: [1.0, 1.5, 2.0]
 reward:
   gate_pass: 5.0
   crash: 5.0
+  time: 0.5
 model:
-  std: {init: 0.3, step: 0.05, every_frames: 200000, floor: 0.1, learned: false}
+  std: {init: 0.15, step: 0.025, every_frames: 250000, floor: 0.05, learned: false}
 algo:
   lr: 3.0e-4
   epochs: 8
-  minibatch_size: 1024
+  minibatch_size: 256
   critic_loss: smooth_l1
   warm_start: {frames: 0}
 collector:
   total_frames: 1048576
-  frames_per_batch: 8192
+  frames_per_batch: 4096
 train:
   eval_every_frames: 131072
   eval_episodes: 16
+  eval_env: {spawn: start, time_limit_s: 60.0, gate_scales: [1.0]}
   checkpoint_every_frames: 131072
