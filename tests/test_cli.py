@@ -15,7 +15,7 @@ from uav_torchrl.sim.lidar import LidarParams
 from uav_torchrl.sim.rival import RivalParams
 
 EVAL_FIELDS = {
-    "episodes", "completion_rate", "gates_passed_mean", "collision_rate", "lap_time_median_s",
+    "episodes", "completion_rate", "completion_rate_ci95", "gates_passed_mean", "collision_rate", "lap_time_median_s",
     "baseline_lap_time_median_s", "seed", "checkpoint",
 }
 
@@ -33,6 +33,7 @@ def test_eval_baseline_completes_a_lap_of_soccer_easy(tmp_path):
     summary = json.loads((out / "eval.json").read_text())
     assert EVAL_FIELDS <= set(summary)
     assert summary["completion_rate"] == 1.0 and summary["collision_rate"] == 0.0
+    assert summary["completion_rate_ci95"] == [pytest.approx(0.2065, abs=1e-3), 1.0]  # 1 of 1: Wilson 21-100%
     assert summary["gates_passed_mean"] == 12
     assert 10 < summary["lap_time_median_s"] < 30
     assert summary["baseline_lap_time_median_s"] == summary["lap_time_median_s"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from uav_torchrl.algo.evaluate import run_torchrl_episodes
+from uav_torchrl.algo.evaluate import run_torchrl_episodes, wilson_interval
 from uav_torchrl.algo.rollout_stats import episode_stats, evaluate_policy
 from uav_torchrl.envs.torchrl_env import EnvFactory
 from uav_torchrl.models.policy import ModelParams, make_actor_critic
@@ -59,3 +59,13 @@ def test_training_episode_stats_count_crashed_lost_and_timed_out_episodes_apart(
     assert stats["train/episodes"] == 1 and stats["train/lost_rate"] == 0.0 and stats["train/crash_rate"] == 0.0
     assert rollout.shape[0] == 20  # 1 s at 20 Hz
     lost.close(), timed.close()
+
+
+def test_wilson_intervals_match_the_textbook_values_and_reject_bad_counts():
+    assert wilson_interval(10, 10) == (pytest.approx(0.7225, abs=1e-4), 1.0)
+    assert wilson_interval(0, 10) == (0.0, pytest.approx(0.2775, abs=1e-4))
+    low, high = wilson_interval(20, 50)  # 40%: 27.6-53.8%
+    assert low == pytest.approx(0.2761, abs=1e-3) and high == pytest.approx(0.5382, abs=1e-3)
+    assert wilson_interval(95, 100)[0] == pytest.approx(0.8883, abs=1e-3)  # 95/100 laps: the lower bound is 88.8%
+    with pytest.raises(ValueError, match="successes=11, n=10"):
+        wilson_interval(11, 10)

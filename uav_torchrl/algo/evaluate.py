@@ -186,6 +186,17 @@ def _median(values) -> float | None:
     return float(np.median(vals)) if vals else None
 
 
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a rate ``successes / n`` (95% at z = 1.96): unlike the normal
+    approximation it stays inside [0, 1] and is not empty at 0/n or n/n (10/10 gives 0.72-1.0)."""
+    if n < 1 or not 0 <= successes <= n:
+        raise ValueError(f"need 0 <= successes <= n and n >= 1, got successes={successes}, n={n}")
+    p, z2 = successes / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 def summarize(results: list[EpisodeResult], checkpoint: str, seed: int, baseline_is_self: bool) -> dict:
     """The ``eval.json`` summary. ``baseline_is_self``: the policy is the baseline (its own laps are the reference)."""
     n = len(results)
@@ -195,6 +206,7 @@ def summarize(results: list[EpisodeResult], checkpoint: str, seed: int, baseline
     return {
         "episodes": n,
         "completion_rate": sum(r.completed for r in results) / n,
+        "completion_rate_ci95": list(wilson_interval(sum(r.completed for r in results), n)),
         "gates_passed_mean": float(np.mean([r.gates_passed for r in results])),
         "collision_rate": sum(r.crashed for r in results) / n,
         "collisions_by_cause": {c: sum(r.crash_cause == c for r in results) for c in ("gate", "ground", "drone")},

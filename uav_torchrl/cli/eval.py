@@ -122,7 +122,9 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     if cfg.plot:
         lap = summary["lap_time_median_s"]
         name = "baseline" if is_baseline else Path(cfg.checkpoint).name
-        title = f"{track.name}: {name}, {summary['completion_rate']:.0%} laps" + (f", median lap {lap:.2f} s" if lap else "")
+        low, high = summary["completion_rate_ci95"]
+        title = (f"{track.name}: {name}, {summary['completion_rate']:.0%} laps (95% CI {low:.0%}-{high:.0%})"
+                 + (f", median lap {lap:.2f} s" if lap else ""))
         shown = [r for r in results if r.track == track]  # per-episode tracks: the last track's episodes
         plot_topdown(track, [r.path for r in shown], out_dir / "topdown.png", [r.rival_path for r in shown], title=title)
     env.close()
@@ -131,9 +133,11 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
 
 def format_summary(summary: dict) -> str:
     def fmt(v):
+        if isinstance(v, list):  # an interval
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
         return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else (f"{v:.3f}" if isinstance(v, float) else str(v))
 
-    keys = ("episodes", "completion_rate", "gates_passed_mean", "collision_rate", "lap_time_median_s", "baseline_lap_time_median_s")
+    keys = ("episodes", "completion_rate", "completion_rate_ci95", "gates_passed_mean", "collision_rate", "lap_time_median_s", "baseline_lap_time_median_s")
     return "\n".join(f"{k:>28}: {fmt(summary[k])}" for k in keys)
 
 
