@@ -1,0 +1,4 @@
+- experiment=scratch
+- model=mlp
+- transforms=none
+- seed=0

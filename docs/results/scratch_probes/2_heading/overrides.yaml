@@ -1,0 +1,6 @@
+- experiment=scratch
+- model=mlp
+- transforms=none
+- seed=0
+- env.state_frame=heading
+- 'train.eval_env={spawn: start, time_limit_s: 60.0}'

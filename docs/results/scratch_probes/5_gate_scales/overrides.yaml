@@ -1,0 +1,15 @@
+- experiment=scratch
+- model=mlp
+- transforms=none
+- seed=0
+- env.state_frame=heading
+- model.std.init=0.15
+- model.std.step=0.025
+- model.std.every_frames=250000
+- model.std.floor=0.05
+- reward.time=0.5
+- collector.frames_per_batch=4096
+- collector.total_frames=786432
+- env.gate_scales=[1.0,1.5,2.0]
+- train.eval_env.time_limit_s=60
+- +train.eval_env.gate_scales=[1.0]
