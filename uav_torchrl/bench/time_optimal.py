@@ -1,9 +1,10 @@
 """A time-optimal lap estimate under the env's limits, to judge a lap time against.
 
 In: a track, the action's speed cap (``env.action.max_speed``), the controller's tilt limit and the
-drone's drag. Out: the lap time of a point mass flying the planner's spline (start, climb, the gate centres
-in order, then straight on) from a standstill, with the speed capped and the acceleration within a budget shared by the
-tangential and centripetal parts (the friction circle), timed like the race: from t = 0 to the last gate.
+drone's drag. Out: the lap time of a point mass flying the planner's spline (start, climb, the gate
+centres in order, then straight on) from a standstill, with the speed capped and the acceleration within
+a budget shared by the tangential and centripetal parts (the friction circle), timed like the race: from
+t = 0 to the last gate.
 
 The acceleration budget is the horizontal acceleration the tilt limit allows at constant height,
 ``g * tan(max_tilt)`` (17.0 m/s^2 at 60 deg: the thrust, 4.2x the weight, is not the limit), less the drag
