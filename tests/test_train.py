@@ -253,6 +253,20 @@ def test_shipped_checkpoint_flies_a_lap_from_a_fresh_clone(tmp_path):
     assert ev["lap_time_median_s"] <= 0.8 * ev["baseline_lap_time_median_s"]
 
 
+def test_shipped_scratch_checkpoint_laps_ahead_of_the_rival_and_was_trained_without_a_planner(tmp_path):
+    """checkpoints/ppo_mlp_scratch.pt: PPO from scratch (no warm start), state only, in the heading frame."""
+    ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_mlp_scratch.pt"
+    config = load_checkpoint(ckpt)["config"]
+    assert config["algo"]["warm_start"]["frames"] == 0 and config["env"]["state_frame"] == "heading"
+    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "episodes=2", "num_envs=2",
+                           "env.start_jitter.position_m=0.5", "env.gate_jitter.position_m=0.3", "plot=false",
+                           f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
+    assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
+
+
 def test_shipped_random_track_checkpoint_laps_an_unseen_track_ahead_of_the_rival(tmp_path):
     """checkpoints/ppo_pointnet_random_tracks.pt (the curriculum) on a procedural track it never trained on."""
     ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_random_tracks.pt"

@@ -1,0 +1,5 @@
+- experiment=scratch
+- model=mlp
+- transforms=none
+- seed=0
+- env.spawn=mixed

@@ -1,0 +1,8 @@
+- experiment=scratch
+- model=mlp
+- transforms=none
+- seed=0
+- collector.total_frames=786432
+- env.gate_scales=[1.0]
+- env.spawn=mixed
+- resume=runs/2026-12-18-scratch-E-seed0/checkpoints/last.pt
