@@ -199,14 +199,14 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
 
 def summarize(results: list[EpisodeResult], checkpoint: str, seed: int, baseline_is_self: bool) -> dict:
     """The ``eval.json`` summary. ``baseline_is_self``: the policy is the baseline (its own laps are the reference)."""
-    n = len(results)
+    n, laps = len(results), sum(r.completed for r in results)
     baseline = [r.lap_time_s if baseline_is_self else r.rival_lap_time_s for r in results]
     lap = _median(r.lap_time_s for r in results if r.completed)
     base = _median(baseline)
     return {
         "episodes": n,
-        "completion_rate": sum(r.completed for r in results) / n,
-        "completion_rate_ci95": list(wilson_interval(sum(r.completed for r in results), n)),
+        "completion_rate": laps / n,
+        "completion_rate_ci95": list(wilson_interval(laps, n)),
         "gates_passed_mean": float(np.mean([r.gates_passed for r in results])),
         "collision_rate": sum(r.crashed for r in results) / n,
         "collisions_by_cause": {c: sum(r.crash_cause == c for r in results) for c in ("gate", "ground", "drone")},

@@ -31,12 +31,17 @@ from ..sim.track import Track
 __all__ = ["lap_time_estimate"]
 
 
+def tilt_limited_accel() -> float:
+    """The horizontal acceleration (m/s^2) the controller's tilt limit allows at constant height."""
+    return GRAVITY * math.tan(math.radians(ControllerGains().max_tilt_deg))
+
+
 def lap_time_estimate(track: Track, max_speed: float = 15.0, max_accel: float | None = None) -> float:
     """Seconds from a standstill at the track's start to the last gate centre, on the planner's spline.
 
     ``max_accel`` (m/s^2) defaults to the tilt limit's ``g * tan(max_tilt)``."""
     if max_accel is None:
-        max_accel = GRAVITY * math.tan(math.radians(ControllerGains().max_tilt_deg))
+        max_accel = tilt_limited_accel()
     if not (max_speed > 0 and max_accel > 0):
         raise ValueError(f"max_speed and max_accel must be > 0, got {max_speed}, {max_accel}")
     x, y, z, yaw_deg = track.start
@@ -57,7 +62,7 @@ def drag_at(speed: float, params: QuadrotorParams | None = None) -> float:
 def main(argv: list[str]) -> None:
     name = argv[0] if argv else "soccer_easy"
     track = TrackSource(name).track(np.random.default_rng(0))
-    tilt = GRAVITY * math.tan(math.radians(ControllerGains().max_tilt_deg))
+    tilt = tilt_limited_accel()
     no_drag = lap_time_estimate(track, 15.0, tilt)
     with_drag = lap_time_estimate(track, 15.0, tilt - drag_at(15.0))
     print(f"{track.name}: time-optimal lap estimate {no_drag:.2f} s at 15 m/s and {tilt:.1f} m/s^2 "
