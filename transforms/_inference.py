@@ -42,8 +42,10 @@ class DerivedWeights:
 
 
 def numpy_ok(x: torch.Tensor) -> bool:
-    """Whether ``x`` can go through a numpy path: a CPU float32/float64 tensor that autograd does not track."""
-    return x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64) and not x.requires_grad
+    """Whether ``x`` can go through a numpy path: a CPU float32/float64 tensor that autograd does not track,
+    outside ``torch.export`` / ``torch.compile`` tracing (whose tensors hold no data)."""
+    return (x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64) and not x.requires_grad
+            and not torch.compiler.is_compiling())
 
 
 def all_true(mask: torch.Tensor) -> bool:

@@ -25,7 +25,7 @@ def voxel_hash(ijk: torch.Tensor, seed: int) -> torch.Tensor:
     batch, and (with a fixed grid origin) a voxel that stays occupied from frame to frame keeps its
     score, which keeps the subsample stable.
     """
-    if ijk.device.type == "cpu":  # the same arithmetic in numpy: a third of torch's per-op overhead
+    if ijk.device.type == "cpu" and not torch.compiler.is_compiling():  # numpy: a third of torch's per-op cost
         a = ijk.numpy()
         h = _hash32(np.full(a.shape[0], seed & _U32, dtype=np.int64) + 0x9E3779B9)
         for d in range(3):

@@ -39,7 +39,7 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
     az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
     # stable: rays of one LiDAR column share an azimuth, and a stable order makes the window the same
     # whether or not the invalid points are in the array (see valid_subset)
-    order = az.argsort(dim=1, stable=True)
+    order = _stable_argsort(az) if torch.compiler.is_exporting() else az.argsort(dim=1, stable=True)
     ps = points.transpose(1, 2).gather(2, order.unsqueeze(1).expand(-1, dim, -1))  # (b, dim, m), contiguous
     ms = mask.gather(1, order)
     pad = torch.cat([ps.new_zeros(b, dim, h), ps, ps.new_zeros(b, dim, w - h)], 2)
@@ -50,6 +50,17 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
     nbr = torch.where(torch.isinf(dist), ar, (j + ar - h).clamp_(0, m - 1))
     orig = order.gather(1, nbr.reshape(b, -1)).view(b, m, -1)
     return torch.empty_like(orig).scatter_(1, order.unsqueeze(-1).expand_as(orig), orig)
+
+
+def _stable_argsort(x: torch.Tensor) -> torch.Tensor:
+    """``x.argsort(dim=1, stable=True)`` of (B, M) ``x`` from comparisons alone (B x M x M): the form an exported
+    program takes, as ONNX has no stable sort. The rank of entry i is the number of entries below it plus the
+    equal ones before it; the order puts each entry at its rank."""
+    m = x.shape[1]
+    before = torch.arange(m, device=x.device).view(1, 1, m) < torch.arange(m, device=x.device).view(1, m, 1)
+    below = (x.unsqueeze(1) < x.unsqueeze(2)) | ((x.unsqueeze(1) == x.unsqueeze(2)) & before)
+    rank = below.sum(dim=2)
+    return torch.empty_like(rank).scatter_(1, rank, torch.arange(m, device=x.device).expand_as(rank))
 
 
 _FAR = 1e15  # where the numpy search parks invalid points: squared distances ~1e30, finite in float32

@@ -127,12 +127,38 @@ class PretrainConfig:
             raise ValueError("data=PATH is required: a dataset directory written by uav-dataset")
 
 
+EXPORT_FORMATS = ("pt2", "aoti", "onnx")
+
+
+@dataclass
+class ExportConfig:
+    """``uav-export``: a checkpoint's policy and observation chain as one exported program (``uav_torchrl/export``)."""
+
+    checkpoint: Optional[str] = None  # a uav-torchrl PPO checkpoint (required)
+    out: Optional[str] = None  # the folder to write (created; one that already holds an export is refused)
+    formats: list = field(default_factory=lambda: ["pt2", "aoti"])  # pt2 | aoti | onnx (onnx: the [export] extra)
+    example_steps: int = 40  # recorded steps of the checkpoint's own env: the example inputs and the check
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.checkpoint:
+            raise ValueError("checkpoint=PATH is required: a uav-torchrl PPO checkpoint (e.g. checkpoints/ppo_mlp_scratch.pt)")
+        if not self.out:
+            raise ValueError("out=DIR must name the folder the exported policy is written to")
+        bad = [f for f in self.formats if f not in EXPORT_FORMATS]
+        if bad or not self.formats:
+            raise ValueError(f"formats must be a non-empty list of {list(EXPORT_FORMATS)}, got {list(self.formats)}")
+        if self.example_steps < 1:
+            raise ValueError(f"example_steps must be >= 1, got {self.example_steps}")
+
+
 def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="eval_schema", node=EvalConfig)
     cs.store(name="bench_schema", node=BenchConfig)
     cs.store(name="dataset_schema", node=DatasetConfig)
     cs.store(name="pretrain_schema", node=PretrainConfig)
+    cs.store(name="export_schema", node=ExportConfig)
 
 
 def validate(cfg: DictConfig, schema: type) -> Any:

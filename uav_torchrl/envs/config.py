@@ -16,7 +16,7 @@ from ..sim.world_params import WorldParams
 from .observation import STATE_FRAMES
 
 SPAWNS = ("start", "random_segment", "mixed")
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 
 @dataclass

@@ -1,0 +1,146 @@
+"""A checkpoint's deterministic policy and its observation chain as one ``nn.Module`` that ``torch.export`` traces.
+
+``PolicyProgram`` goes from what the drone has (one LiDAR scan and the flight-state vector) to the action:
+the chain's stages (voxel -> denoise -> segmentation -> features, as the policy was trained with them)
+through their fixed-shape torch paths (``export/ops.py``), then the actor's heads and its deterministic
+action. ``LidarNoise`` is left out: it simulates the sensor's noise in training, and a real sensor brings its
+own. Built by :func:`policy_program` from the same transform objects the env runs, so the weights are theirs.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from transforms import LidarNoise, PointNetFeatures, PointSegmentation, ScoreDenoise, VoxelDownsample
+from transforms.segmentation import _keep_lookup
+
+from ..models.encoder import FEATURES_KEY, _Encode, policy_pipeline
+from ..models.policy import GaussianHead, ModelParams, gaussian_head
+from ..params import build
+from .ops import encode_fixed, segment_fixed, voxel_downsample_fixed
+
+POINTS_KEY, MASK_KEY = ("lidar", "points"), ("lidar", "mask")
+Key = tuple[str, ...]
+
+
+class _Voxel(nn.Module):
+    def __init__(self, t: VoxelDownsample):
+        super().__init__()
+        if t.subsample != "random":
+            raise ValueError(f"VoxelDownsample(subsample={t.subsample!r}) cannot be exported (its farthest-point "
+                             "loop has a data-dependent start); export supports subsample='random'")
+        self.keys = (tuple(t.in_keys), tuple(t.out_keys))
+        self.args = (t.voxel_size, t.max_points, tuple(t.origin or (0.0, 0.0, 0.0)), t.seed)
+        if t.origin is None:
+            raise ValueError("VoxelDownsample(origin=None) cannot be exported; export supports a fixed origin")
+
+    def forward(self, values: dict) -> None:
+        (points, mask), outs = [values[k] for k in self.keys[0]], self.keys[1]
+        pts, msk = voxel_downsample_fixed(points[0], mask[0], *self.args)
+        values[outs[0]], values[outs[1]] = pts[None], msk[None]
+
+
+class _Denoise(nn.Module):
+    def __init__(self, t: ScoreDenoise):
+        super().__init__()
+        self.keys = (tuple(t.in_keys), tuple(t.out_keys))
+        self.model, self.args = t.model, (t.steps, t.step_size, t.decay)
+
+    def forward(self, values: dict) -> None:
+        points, mask = [values[k] for k in self.keys[0]]
+        clean = torch.where(mask.unsqueeze(-1), points, 0.0)
+        out = self.model(clean, mask, *self.args) if self.args[0] else clean
+        values[self.keys[1][0]] = torch.where(mask.unsqueeze(-1), out, points)
+
+
+class _Segment(nn.Module):
+    def __init__(self, t: PointSegmentation):
+        super().__init__()
+        self.keys = (tuple(t.in_keys), tuple(t.out_keys))
+        self.model = t.model
+        self.register_buffer("keep_lookup", _keep_lookup(t.keep_classes, t.model.num_classes).clone())
+
+    def forward(self, values: dict) -> None:
+        points, mask = [values[k] for k in self.keys[0]]
+        outs = segment_fixed(self.model, points, mask, self.keep_lookup, len(self.keys[1]) > 2)
+        values.update(zip(self.keys[1], outs))
+
+
+class _Features(nn.Module):
+    def __init__(self, encoder: nn.Module, in_keys, out_key: Key):
+        super().__init__()
+        self.keys = (tuple(tuple(k) for k in in_keys), tuple(out_key))
+        self.encoder = encoder
+
+    def forward(self, values: dict) -> None:
+        points, mask = [values[k] for k in self.keys[0]]
+        values[self.keys[1]] = encode_fixed(self.encoder, points, mask)
+
+
+def _stage(t) -> nn.Module | None:
+    if isinstance(t, LidarNoise):
+        return None
+    if isinstance(t, VoxelDownsample):
+        return _Voxel(t)
+    if isinstance(t, ScoreDenoise):
+        return _Denoise(t)
+    if isinstance(t, PointSegmentation):
+        return _Segment(t)
+    if isinstance(t, PointNetFeatures):
+        return _Features(t.encoder, t.in_keys, t.out_keys[0])
+    raise ValueError(f"{type(t).__name__} has no exportable path; exportable: VoxelDownsample, ScoreDenoise, "
+                     "PointSegmentation, PointNetFeatures (LidarNoise is left out)")
+
+
+class PolicyProgram(nn.Module):
+    """The deterministic policy of a checkpoint with its observation chain, in torch ops only.
+
+    In: ``points`` (R, 3) float32 and ``mask`` (R,) bool, one LiDAR scan in the body frame in ray order
+    (zeros and ``False`` where a ray returned nothing), and ``state`` (S,) float32, the flight-state vector;
+    a state-only policy takes ``state`` alone (``uses_lidar`` is False). Out: ``action`` (4,) float32 in
+    [-1, 1], what the env applies (the tanh of the mean, or the mean clipped for a ``normal`` policy).
+    """
+
+    def __init__(self, stages: list[nn.Module], head: GaussianHead, features: bool, distribution: str):
+        super().__init__()
+        self.stages = nn.ModuleList(stages)
+        self.head = head
+        self.features = features
+        self.tanh = distribution == "tanh_normal"
+
+    @property
+    def uses_lidar(self) -> bool:
+        return self.features
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        if self.features:
+            points, mask, state = inputs
+            values = {POINTS_KEY: points[None], MASK_KEY: mask[None]}
+            for stage in self.stages:
+                stage(values)
+            loc = self.head.head(state[None], values[FEATURES_KEY])
+        else:
+            (state,) = inputs
+            loc = self.head.head(state[None])
+        return (torch.tanh(loc) if self.tanh else loc.clamp(-1.0, 1.0))[0]
+
+
+def policy_program(actor, train_config: dict) -> PolicyProgram:
+    """The ``PolicyProgram`` of a trained ``actor`` and the run config it was trained with (eval mode)."""
+    from ..envs.pipeline import build_pipeline  # lazily: uav_torchrl.envs loads pybullet
+
+    model = build(ModelParams, train_config["model"], "model")
+    stages = [s for s in map(_stage, build_pipeline(policy_pipeline(train_config.get("transforms"), model))) if s]
+    trained = [m for m in actor.modules() if isinstance(m, _Encode)]  # freeze=false: the encoder is the actor's
+    if model.use_features and trained:
+        stages.append(_Features(trained[0].encoder, model.encoder.keys, FEATURES_KEY))
+    return PolicyProgram(stages, gaussian_head(actor), model.use_features, model.distribution).eval()
+
+
+def example_inputs(program: PolicyProgram, num_rays: int, state_dim: int) -> tuple[torch.Tensor, ...]:
+    """Zero inputs of the program's shapes (what ``torch.export`` traces with; shapes are static)."""
+    state = torch.zeros(state_dim)
+    if not program.uses_lidar:
+        return (state,)
+    return torch.zeros(num_rays, 3), torch.zeros(num_rays, dtype=torch.bool), state
