@@ -4,12 +4,14 @@
     uav-bench parts=[env,train,transforms]
     uav-bench steps=1000 repeats=5 rival=none
     uav-bench parts=[batch] batch_sizes=[1,4,16,64] collector_batch_sizes=[16]
+    uav-bench parts=[export] export_checkpoint=checkpoints/ppo_mlp_scratch.pt export_formats=[pt2]
 """
 
 from __future__ import annotations
 
 import platform
 import time
+from pathlib import Path
 
 import hydra
 import torch
@@ -22,7 +24,7 @@ from ..params import to_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import BenchConfig, validate
 
-PARTS = ("env", "train", "transforms", "batch")
+PARTS = ("env", "train", "transforms", "batch", "export")
 
 
 def format_table(rows: list[dict]) -> str:
@@ -43,6 +45,12 @@ def main(cfg: DictConfig) -> None:
     bad = [n for n in [*params.batch_sizes, *params.collector_batch_sizes] if isinstance(n, bool) or not isinstance(n, int) or n < 1]
     if bad:
         raise ValueError(f"batch_sizes and collector_batch_sizes take integers >= 1, got {bad}")
+    if "export" in params.parts:
+        if not Path(params.export_checkpoint).is_file():
+            raise ValueError(f"export_checkpoint={params.export_checkpoint!r} is not a file (a uav-torchrl checkpoint)")
+        bad_formats = sorted(set(params.export_formats) - {"pt2", "aoti", "onnx"})
+        if bad_formats:
+            raise ValueError(f"export_formats takes pt2, aoti and onnx, got {bad_formats}")
     torch.set_num_threads(1)
     env_cfg = env_sections(to_dict(params))
     rows = []
@@ -77,6 +85,11 @@ def main(cfg: DictConfig) -> None:
         if params.transforms:
             rows += bench_batch_collector(env_cfg, params.transforms, list(params.collector_batch_sizes), frames=1024,
                                           repeats=params.repeats)
+    if "export" in params.parts:
+        print(f"export part: {params.export_checkpoint}, {list(params.export_formats)} ...", flush=True)
+        from ..bench.export_speed import bench_export
+
+        rows += bench_export(params.export_checkpoint, list(params.export_formats), seed=params.seed)
     print(format_table(rows))
     out = run_dir() / "bench.json"
     atomic_write_json(out, {

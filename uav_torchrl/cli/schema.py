@@ -75,6 +75,8 @@ class BenchConfig(TaskConfig):
     transforms: Any = None  # the point-cloud chain timed by the train part (conf/transforms/)
     batch_sizes: list = field(default_factory=lambda: [1, 4, 16, 64])  # envs per process timed by the batch part
     collector_batch_sizes: list = field(default_factory=lambda: [16])  # ... and by its collector rows
+    export_checkpoint: str = "checkpoints/ppo_pointnet_soccer_easy.pt"  # the policy the export part times
+    export_formats: list = field(default_factory=lambda: ["pt2", "aoti"])  # pt2 | aoti | onnx: the exported paths timed
 
 
 @dataclass

@@ -50,20 +50,21 @@ class _Denoise(nn.Module):
     def forward(self, values: dict) -> None:
         points, mask = [values[k] for k in self.keys[0]]
         clean = torch.where(mask.unsqueeze(-1), points, 0.0)
+        # forward, not the fused denoise(): its cache of fused weights keys on data pointers, which traced tensors lack
         out = self.model(clean, mask, *self.args) if self.args[0] else clean
         values[self.keys[1][0]] = torch.where(mask.unsqueeze(-1), out, points)
 
 
 class _Segment(nn.Module):
-    def __init__(self, t: PointSegmentation):
+    def __init__(self, t: PointSegmentation, compact: bool):
         super().__init__()
         self.keys = (tuple(t.in_keys), tuple(t.out_keys))
-        self.model = t.model
+        self.model, self.compact = t.model, compact
         self.register_buffer("keep_lookup", _keep_lookup(t.keep_classes, t.model.num_classes).clone())
 
     def forward(self, values: dict) -> None:
         points, mask = [values[k] for k in self.keys[0]]
-        outs = segment_fixed(self.model, points, mask, self.keep_lookup, len(self.keys[1]) > 2)
+        outs = segment_fixed(self.model, points, mask, self.keep_lookup, len(self.keys[1]) > 2, self.compact)
         values.update(zip(self.keys[1], outs))
 
 
@@ -78,7 +79,7 @@ class _Features(nn.Module):
         values[self.keys[1]] = encode_fixed(self.encoder, points, mask)
 
 
-def _stage(t) -> nn.Module | None:
+def _stage(t, compact: bool) -> nn.Module | None:
     if isinstance(t, LidarNoise):
         return None
     if isinstance(t, VoxelDownsample):
@@ -86,7 +87,7 @@ def _stage(t) -> nn.Module | None:
     if isinstance(t, ScoreDenoise):
         return _Denoise(t)
     if isinstance(t, PointSegmentation):
-        return _Segment(t)
+        return _Segment(t, compact)
     if isinstance(t, PointNetFeatures):
         return _Features(t.encoder, t.in_keys, t.out_keys[0])
     raise ValueError(f"{type(t).__name__} has no exportable path; exportable: VoxelDownsample, ScoreDenoise, "
@@ -126,12 +127,14 @@ class PolicyProgram(nn.Module):
         return (torch.tanh(loc) if self.tanh else loc.clamp(-1.0, 1.0))[0]
 
 
-def policy_program(actor, train_config: dict) -> PolicyProgram:
-    """The ``PolicyProgram`` of a trained ``actor`` and the run config it was trained with (eval mode)."""
+def policy_program(actor, train_config: dict, compact: bool = True) -> PolicyProgram:
+    """The ``PolicyProgram`` of a trained ``actor`` and the run config it was trained with (eval mode);
+    ``compact=False``: segmentation without data-dependent sizes (``ops.segment_fixed``), for AOTInductor."""
     from ..envs.pipeline import build_pipeline  # lazily: uav_torchrl.envs loads pybullet
 
     model = build(ModelParams, train_config["model"], "model")
-    stages = [s for s in map(_stage, build_pipeline(policy_pipeline(train_config.get("transforms"), model))) if s]
+    chain = build_pipeline(policy_pipeline(train_config.get("transforms"), model))
+    stages = [s for s in (_stage(t, compact) for t in chain) if s is not None]
     trained = [m for m in actor.modules() if isinstance(m, _Encode)]  # freeze=false: the encoder is the actor's
     if model.use_features and trained:
         stages.append(_Features(trained[0].encoder, model.encoder.keys, FEATURES_KEY))

@@ -91,7 +91,8 @@ def export_policy(checkpoint: str | Path, out: str | Path, formats: list[str], e
             from torch._inductor import aoti_compile_and_package
 
             start, name = time.perf_counter(), f"policy_aoti_{platform.machine()}.pt2"
-            aoti_compile_and_package(exported, package_path=str(tmp / name))
+            dense = policy_program(actor, train_config, compact=False)  # see ops.segment_fixed
+            aoti_compile_and_package(torch.export.export(dense, inputs), package_path=str(tmp / name))
             files["aoti"] = name
             check["aoti"] = largest_difference(load_program(tmp / name, "aoti"), examples, names)
             log(f"aoti: compiled in {time.perf_counter() - start:.1f} s, largest action difference {check['aoti']:.2e}")
