@@ -10,7 +10,7 @@ from uav_torchrl.logging.metrics import MetricsLogger
 
 def _run(path, evals, imitation=None):
     """A run folder as uav-train writes it: a training row every batch, an evaluation row now and then."""
-    log = MetricsLogger(path, tensorboard=False)
+    log = MetricsLogger(path)
     for frames, ev in evals:
         log.log(frames, {"train/gates": 5.0})
         if ev is not None:

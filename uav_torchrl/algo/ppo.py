@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from ..envs.torchrl_env import EnvFactory
 from ..logging.files import atomic_write_json
-from ..logging.metrics import MetricsLogger, plot_curves
+from ..logging.metrics import MetricsLogger, experiment_loggers, plot_curves
 from ..models.encoder import policy_pipeline, trains_encoder, weights_read
 from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict
@@ -184,7 +184,7 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
             collector.set_seed(cfg.seed * 1_000_003 + batches)
 
     seed_next_batch(first=True)
-    logger = MetricsLogger(out_dir, tensorboard=cfg.logger.tensorboard)
+    logger = MetricsLogger(out_dir, experiment_loggers(out_dir, cfg.logger, out_dir.name, config))
     eval_config = {**config, "env": to_dict(cfg.eval_env_params())}
     # the periodic evaluation flies its episodes as one batch when the training envs are batched
     eval_batch = min(cfg.train.eval_episodes, cfg.collector.envs_per_worker)

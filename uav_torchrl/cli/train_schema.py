@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -14,9 +15,27 @@ from ..models.policy import ModelParams
 from .schema import TaskConfig
 
 
+WANDB_MODES = ("offline", "online")
+
+
 @dataclass
 class LoggerParams:
-    tensorboard: bool = True
+    """Where the training metrics go besides ``metrics.csv`` and ``curves.png`` (always written): TorchRL's
+    loggers (``torchrl.record.loggers``), each writing into the run folder unless told otherwise."""
+
+    tensorboard: bool = True  # <run>/tensorboard
+    wandb: bool = False  # <run>/wandb; the [wandb] extra
+    mlflow: bool = False  # a file store <run>/mlruns unless mlflow_uri; the [mlflow] extra
+    project: str = "uav-torchrl"  # the wandb project and the mlflow experiment
+    wandb_mode: str = "offline"  # offline (sync later with `wandb sync <run>/wandb/offline-run-*`) | online
+    mlflow_uri: Optional[str] = None  # an MLflow tracking URI (e.g. http://host:5000); null: <run>/mlruns
+
+    def __post_init__(self) -> None:
+        if self.wandb_mode not in WANDB_MODES:
+            raise ValueError(f"logger.wandb_mode must be one of {list(WANDB_MODES)}, got {self.wandb_mode!r}")
+        for name, extra in (("wandb", "wandb"), ("mlflow", "mlflow")):
+            if getattr(self, name) and importlib.util.find_spec(name) is None:
+                raise ValueError(f"logger.{name}=true needs the {name} package: pip install 'uav-torchrl[{extra}]'")
 
 
 @dataclass

@@ -1,11 +1,13 @@
-"""Training metrics: one CSV row per batch (flushed at once), TensorBoard scalars, and curve plots."""
+"""Training metrics: one CSV row per batch (flushed at once), TorchRL's loggers, and curve plots."""
 
 from __future__ import annotations
 
 import csv
 import io
 import math
+import os
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -16,10 +18,53 @@ from .files import atomic_write_bytes  # noqa: E402
 from .plots import save_figure  # noqa: E402
 
 
-class MetricsLogger:
-    """``log(frames, row)`` appends to ``metrics.csv`` (header fixed by the first row) and TensorBoard."""
+def flat_params(config: dict, prefix: str = "") -> dict[str, Any]:
+    """``{"algo.lr": 3e-4, ...}``: a nested run config as the flat key-value pairs wandb and mlflow show."""
+    out: dict[str, Any] = {}
+    for key, value in config.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flat_params(value, f"{name}."))
+        else:
+            out[name] = value if isinstance(value, (int, float, str, bool)) or value is None else str(value)
+    return out
 
-    def __init__(self, out_dir: Path, tensorboard: bool = True):
+
+def experiment_loggers(out_dir: Path, params, run_name: str, config: dict) -> list:
+    """TorchRL loggers for ``params`` (``LoggerParams``: tensorboard, wandb, mlflow), each given ``config``
+    as its hyperparameters; wandb runs offline and mlflow keeps a file store in the run folder by default."""
+    from torchrl.record.loggers import MLFlowLogger, TensorboardLogger, WandbLogger
+
+    loggers = []
+    if params.tensorboard:
+        try:
+            loggers.append(TensorboardLogger("tensorboard", log_dir=str(out_dir)))  # <run>/tensorboard
+        except ImportError:  # tensorboard is in the [logging] extra
+            pass
+    hparams = flat_params(config)
+    if params.wandb:
+        wandb = WandbLogger(run_name, offline=params.wandb_mode == "offline", save_dir=str(out_dir),
+                            project=params.project, log_env_packages=False)
+        wandb.log_hparams(hparams)
+        loggers.append(wandb)
+    if params.mlflow:
+        uri = params.mlflow_uri or (Path(out_dir).resolve() / "mlruns").as_uri()
+        if uri.startswith("file:"):  # MLflow >= 3.7 refuses a file store unless told it is wanted
+            os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
+        mlflow = MLFlowLogger(params.project, tracking_uri=uri)
+        import mlflow as mlflow_api
+
+        mlflow_api.set_tag("mlflow.runName", run_name)  # the run folder's name in the MLflow UI
+        mlflow.log_hparams({k: v for k, v in hparams.items() if v is not None})
+        loggers.append(mlflow)
+    return loggers
+
+
+class MetricsLogger:
+    """``log(frames, row)`` appends ``row`` to ``metrics.csv`` (header fixed by the first row, widened when a
+    key is new) and sends its finite numbers to each of ``loggers`` (TorchRL ``Logger``s) at step ``frames``."""
+
+    def __init__(self, out_dir: Path, loggers: list | None = None):
         self.path = Path(out_dir) / "metrics.csv"
         self.rows: list[dict] = []
         self._fields: list[str] | None = None
@@ -28,14 +73,7 @@ class MetricsLogger:
                 reader = csv.DictReader(f)
                 self._fields = reader.fieldnames
                 self.rows = [{k: float(v) if v not in ("", None) else math.nan for k, v in r.items()} for r in reader]
-        self.writer = None
-        if tensorboard:
-            try:
-                from torch.utils.tensorboard import SummaryWriter
-
-                self.writer = SummaryWriter(str(Path(out_dir) / "tensorboard"))
-            except ImportError:  # tensorboard is in the [logging] extra
-                self.writer = None
+        self.loggers = list(loggers or [])
 
     def log(self, frames: int, row: dict) -> None:
         row = {"frames": frames, **row}
@@ -51,15 +89,26 @@ class MetricsLogger:
         else:
             with self.path.open("a", newline="") as f:
                 csv.DictWriter(f, self._fields, restval="").writerow(row)
-        if self.writer is not None:
-            for k, v in row.items():
-                if k != "frames" and isinstance(v, (int, float)) and math.isfinite(v):
-                    self.writer.add_scalar(k, v, frames)
-            self.writer.flush()
+        scalars = {k: float(v) for k, v in row.items()
+                   if k != "frames" and isinstance(v, (int, float)) and math.isfinite(v)}
+        for logger in self.loggers:
+            for key, value in scalars.items():
+                logger.log_scalar(key, value, step=frames)
+            flush = getattr(logger.experiment, "flush", None)  # TensorBoard's writer: on disk at each row
+            if callable(flush):
+                flush()
 
     def close(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
+        for logger in self.loggers:
+            experiment = logger.experiment
+            if hasattr(experiment, "finish"):  # a wandb run
+                experiment.finish()
+            elif hasattr(experiment, "close"):  # TensorBoard's SummaryWriter
+                experiment.close()
+            else:  # an mlflow ActiveRun
+                import mlflow
+
+                mlflow.end_run()
 
 
 def plot_curves(rows: list[dict], out: Path, title: str = "") -> Path:
