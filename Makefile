@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q "torch==$(TORCH_VERSION)"
-	$(BIN)/python -m pip install -q -e ".[dev,logging,export,wandb,mlflow]"
+	$(BIN)/python -m pip install -q -e ".[dev,export,wandb,mlflow]"
 	touch $(STAMP)
 
 run: setup    # trains PPO-PointNet with the default recipe (conf/train.yaml) into runs/<date>/<time>-train/

@@ -53,14 +53,14 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
 
 
 def _stable_argsort(x: torch.Tensor) -> torch.Tensor:
-    """``x.argsort(dim=1, stable=True)`` of (B, M) ``x`` from comparisons alone (B x M x M): the form an exported
+    """``x.argsort(dim=1, stable=True)`` of (B, M) ``x`` from comparisons (B x M x M): the form an exported
     program takes, as ONNX has no stable sort. The rank of entry i is the number of entries below it plus the
-    equal ones before it; the order puts each entry at its rank."""
+    equal ones before it; the ranks are distinct, so any sort of them gives the stable order (a sort, not a
+    scatter by rank: AOTInductor in torch 2.13 miscompiled the scatter here)."""
     m = x.shape[1]
     before = torch.arange(m, device=x.device).view(1, 1, m) < torch.arange(m, device=x.device).view(1, m, 1)
     below = (x.unsqueeze(1) < x.unsqueeze(2)) | ((x.unsqueeze(1) == x.unsqueeze(2)) & before)
-    rank = below.sum(dim=2)
-    return torch.empty_like(rank).scatter_(1, rank, torch.arange(m, device=x.device).expand_as(rank))
+    return below.sum(dim=2).argsort(dim=1)
 
 
 _FAR = 1e15  # where the numpy search parks invalid points: squared distances ~1e30, finite in float32

@@ -37,10 +37,7 @@ def experiment_loggers(out_dir: Path, params, run_name: str, config: dict) -> li
 
     loggers = []
     if params.tensorboard:
-        try:
-            loggers.append(TensorboardLogger("tensorboard", log_dir=str(out_dir)))  # <run>/tensorboard
-        except ImportError:  # tensorboard is in the [logging] extra
-            pass
+        loggers.append(TensorboardLogger("tensorboard", log_dir=str(out_dir)))  # <run>/tensorboard
     hparams = flat_params(config)
     if params.wandb:
         wandb = WandbLogger(run_name, offline=params.wandb_mode == "offline", save_dir=str(out_dir),
