@@ -323,3 +323,33 @@ def test_multi_process_collection_lets_episodes_run_across_batches(tmp_path):
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     assert len(rows) == 4
     assert sum(int(r["train/episodes"]) for r in rows) >= 8, [r["train/episodes"] for r in rows]
+
+
+def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path):
+    """train.stages: with no override, two stages give the uninterrupted run's weights (the resume is exact);
+    an override applies from its frame on; the run's best.pt and final.pt are its stages'; rerunning the
+    command skips the finished stages."""
+    straight = tmp_path / "straight"
+    assert uav_train(*tiny(straight, 768, "collector.reset_each_batch=true"), cwd=tmp_path).returncode == 0
+    staged = tmp_path / "staged"
+    args = tiny(staged, 768, "collector.reset_each_batch=true", "train.stages=[{from_frames:512}]")
+    proc = uav_train(*args, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert [load_checkpoint(staged / f"stage{k}" / "checkpoints" / "last.pt")["frames"] for k in (0, 1)] == [512, 768]
+    a = load_checkpoint(straight / "checkpoints" / "final.pt")["actor"]
+    b = load_checkpoint(staged / "checkpoints" / "final.pt")["actor"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    again = uav_train(*args, cwd=tmp_path)
+    assert again.returncode == 0 and "stage" not in again.stdout.split("{")[0]  # nothing trained again
+    assert json.loads(again.stdout.strip().splitlines()[-1])["frames"] == 768
+
+    switched = tmp_path / "switched"
+    proc = uav_train(*tiny(switched, 768, "train.stages=[{from_frames:512,env:{spawn:random_segment}}]"),
+                     "train.eval_every_frames=256", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    configs = [load_checkpoint(switched / f"stage{k}" / "checkpoints" / "last.pt")["config"] for k in (0, 1)]
+    assert [c["env"]["spawn"] for c in configs] == ["start", "random_segment"]
+    stage_bests = [p for p in sorted(switched.glob("stage*/checkpoints/best.pt"))]
+    assert stage_bests and (switched / "checkpoints" / "best.pt").read_bytes() == stage_bests[-1].read_bytes()
+    bad = uav_train(*tiny(tmp_path / "bad", 768, "train.stages=[{from_frames:900}]"), cwd=tmp_path)
+    assert bad.returncode == 2 and "train.stages[0].from_frames=900 must lie between" in bad.stderr

@@ -128,6 +128,9 @@ class RunParams:
     select: str = "best_eval"  # best_eval: the checkpoint with the best periodic evaluation is "best.pt"
     record_every_episodes: int = 0  # > 0: every K-th training episode of each env to <run>/episodes/*.mcap
     eval_env: Any = None  # env.* overrides of the periodic evaluation, e.g. {spawn: start}; null = none
+    # a curriculum in one run: [{from_frames: N, env: {...}, reward: {...}, ...}, ...], each entry's config
+    # sections merged over the run's from that frame on (algo/stages.py); [] = one stage
+    stages: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         for name in ("eval_every_frames", "eval_episodes", "checkpoint_every_frames", "plot_every_batches"):

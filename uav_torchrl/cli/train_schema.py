@@ -9,6 +9,7 @@ from typing import Any, Optional
 from hydra.core.config_store import ConfigStore
 
 from ..algo.config import DEVICES, CollectorParams, PPOParams, RunParams
+from ..algo.stages import stage_plan
 from ..envs.config import EnvParams
 from ..params import build, deep_merge, to_dict
 from ..models.policy import ModelParams
@@ -53,6 +54,8 @@ class TrainConfig(TaskConfig):
         if self.device not in DEVICES:
             raise ValueError(f"device must be one of {DEVICES}, got {self.device!r}")
         self.eval_env_params()  # a bad train.eval_env fails here, before any work
+        if self.train.stages:  # and a bad stage
+            stage_plan(self)
         if self.train.record_every_episodes and self.collector.envs_per_worker > 1:
             raise ValueError(f"train.record_every_episodes={self.train.record_every_episodes} records one unbatched env "
                              f"per worker: it needs collector.envs_per_worker=1 (got {self.collector.envs_per_worker})")

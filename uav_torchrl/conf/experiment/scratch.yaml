@@ -13,7 +13,10 @@
 #   imitation recipe's;
 # - 4096 frames a batch in minibatches of 256: 4x the updates per frame of 8192 / 1024, which learned
 #   ~2x faster per frame.
-# The periodic evaluation flies the nominal gates from the start, which these spawns never practise.
+# - two stages (train.stages): the scaled gates and mid-lap spawns up to 348,160 frames, then the nominal
+#   gates only and half the spawns at the start (take-offs), to 786,432: the policy of the first stage
+#   passes ~8.5 gates a training episode but rarely takes off and laps on the nominal gates.
+# The periodic evaluation flies the nominal gates from the start; best.pt is the best of them over both stages.
 env:
   spawn: random_segment
   time_limit_s: 20.0
@@ -32,10 +35,12 @@ algo:
   critic_loss: smooth_l1
   warm_start: {frames: 0}
 collector:
-  total_frames: 1048576
+  total_frames: 786432
   frames_per_batch: 4096
 train:
   eval_every_frames: 131072
   eval_episodes: 16
   eval_env: {spawn: start, time_limit_s: 60.0, gate_scales: [1.0]}
   checkpoint_every_frames: 131072
+  stages:
+    - {from_frames: 348160, env: {gate_scales: [1.0], spawn: mixed}}
