@@ -13,7 +13,6 @@ import torch
 from torch import nn
 
 from transforms import LidarNoise, PointNetFeatures, PointSegmentation, ScoreDenoise, VoxelDownsample
-from transforms.segmentation import _keep_lookup
 
 from ..models.encoder import FEATURES_KEY, _Encode, policy_pipeline
 from ..models.policy import GaussianHead, ModelParams, gaussian_head
@@ -60,7 +59,9 @@ class _Segment(nn.Module):
         super().__init__()
         self.keys = (tuple(t.in_keys), tuple(t.out_keys))
         self.model, self.compact = t.model, compact
-        self.register_buffer("keep_lookup", _keep_lookup(t.keep_classes, t.model.num_classes).clone())
+        keep_lookup = torch.zeros(t.model.num_classes, dtype=torch.bool)  # "is this class kept", by class id
+        keep_lookup[list(t.keep_classes)] = True
+        self.register_buffer("keep_lookup", keep_lookup)
 
     def forward(self, values: dict) -> None:
         points, mask = [values[k] for k in self.keys[0]]
