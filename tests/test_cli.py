@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from uav_torchrl.algo.config import CollectorParams, PPOParams
+from uav_torchrl.cli.train_schema import LoggerParams
 from uav_torchrl.envs.config import CONF_DIR, EnvParams
 from uav_torchrl.envs.reward import RewardParams
 from uav_torchrl.params import to_dict
@@ -98,6 +100,11 @@ def test_config_files_equal_the_code_defaults():
     assert load_group("lidar/vlp16_front.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(LidarParams())))
     assert load_group("rival/spline.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(RivalParams())))
     assert load_group("reward/progress.yaml") == to_dict(RewardParams())
+    assert load_group("logger/default.yaml") == to_dict(LoggerParams())
+    assert load_group("collector/multi_sync.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(CollectorParams())))
+    ppo = yaml.safe_load(yaml.safe_dump(to_dict(PPOParams())))
+    ppo.pop("warm_start")  # conf/algo/ppo.yaml leaves the warm start to conf/train.yaml (the recipe)
+    assert load_group("algo/ppo.yaml") == ppo
 
 
 def test_every_experiment_preset_composes_into_a_valid_training_config():
