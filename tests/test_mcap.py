@@ -233,3 +233,11 @@ def test_kill_9_mid_episode_leaves_a_part_file_whose_whole_chunks_the_mcap_reade
     assert ep["metadata"]["episode"]["seed"] == "0"  # the metadata record written at the start
     with pytest.raises(FileExistsError, match="cut short by a hard kill"):
         EpisodeRecorder(path, {})  # the next recording refuses to overwrite the evidence
+
+
+@pytest.mark.parametrize("name", ["ppo_pointnet_soccer_easy_lap.mcap", "ppo_mlp_scratch_lap.mcap"])
+def test_the_shipped_recorded_laps_read_back_as_complete_laps(name):
+    episode = read_episode(Path(__file__).resolve().parents[1] / "checkpoints" / name)
+    assert episode["complete"] and episode["/rl/episode"]["completed"] and not episode["/rl/episode"]["crashed"]
+    assert episode["/rl/episode"]["gates_passed"] == 12
+    assert episode["/rl/episode"]["lap_time_s"] < episode["/rl/episode"]["rival_lap_time_s"]
