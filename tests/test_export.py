@@ -9,9 +9,8 @@ import pytest
 import torch
 
 from transforms.knn import _stable_argsort
-from transforms.voxel import voxel_downsample
+from transforms import voxel_downsample, voxel_downsample_exportable
 from uav_torchrl.algo.checkpoint import load_policy
-from uav_torchrl.export.ops import voxel_downsample_fixed
 from uav_torchrl.export.program import policy_program
 from uav_torchrl.export.write import export_policy, record_examples
 from uav_torchrl.models.encoder import _Encode
@@ -33,7 +32,7 @@ def test_fixed_shape_voxel_grid_gives_the_transforms_points_bit_for_bit(scale):
         mask = torch.rand(768, generator=g) < 0.8
         points[~mask] = float("nan")  # what invalid entries hold must not matter
         want, want_mask = voxel_downsample(points[None], mask[None], 0.15, 512, (0.0, 0.0, 0.0), "random", seed)
-        got, got_mask = voxel_downsample_fixed(points, mask, 0.15, 512, (0.0, 0.0, 0.0), seed)
+        got, got_mask = voxel_downsample_exportable(points, mask, 0.15, 512, (0.0, 0.0, 0.0), seed)
         assert torch.equal(got_mask, want_mask[0]) and torch.equal(got, want[0])
 
 

@@ -17,7 +17,7 @@ from .ground import GroundRemoval, ransac_ground_mask
 from .noise import LidarNoise, lidar_noise
 from .pointnet import PointNetEncoder, load_pointnet_encoder
 from .segmentation import PointSegmentation, segment_points
-from .voxel import VoxelDownsample, voxel_downsample
+from .voxel import VoxelDownsample, voxel_downsample, voxel_downsample_exportable
 
 __all__ = [
     # transforms
@@ -34,6 +34,7 @@ __all__ = [
     # tensor functions
     "lidar_noise",
     "voxel_downsample",
+    "voxel_downsample_exportable",
     "ransac_ground_mask",
     "segment_points",
     "score_denoise",

@@ -12,12 +12,13 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from transforms import LidarNoise, PointNetFeatures, PointSegmentation, ScoreDenoise, VoxelDownsample
+from transforms import (LidarNoise, PointNetFeatures, PointSegmentation, ScoreDenoise, VoxelDownsample,
+                        voxel_downsample_exportable)
 
 from ..models.encoder import FEATURES_KEY, _Encode, policy_pipeline
 from ..models.policy import GaussianHead, ModelParams, gaussian_head
 from ..params import build
-from .ops import encode_fixed, segment_fixed, voxel_downsample_fixed
+from .ops import encode_fixed, segment_fixed
 
 POINTS_KEY, MASK_KEY = ("lidar", "points"), ("lidar", "mask")
 Key = tuple[str, ...]
@@ -36,7 +37,7 @@ class _Voxel(nn.Module):
 
     def forward(self, values: dict) -> None:
         (points, mask), outs = [values[k] for k in self.keys[0]], self.keys[1]
-        pts, msk = voxel_downsample_fixed(points[0], mask[0], *self.args)
+        pts, msk = voxel_downsample_exportable(points[0], mask[0], *self.args)
         values[outs[0]], values[outs[1]] = pts[None], msk[None]
 
 
