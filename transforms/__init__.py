@@ -6,6 +6,8 @@ dims, and declares the specs of the keys it writes. Each has a plain tensor func
 
 Pipeline order used by the project: LidarNoise -> VoxelDownsample -> (ScoreDenoise) ->
 (PointSegmentation); GroundRemoval writes a mask that can precede or follow downsampling.
+``NewScansOnly(*chain)`` runs a chain only where the LiDAR scan is new (a LiDAR slower than the control
+loop) and holds its outputs in between.
 
 To add a transform: give it its own module (subclass ``transforms._base.CloudTransform`` to get
 reset handling for free), import it here and list its names in ``__all__``.
@@ -14,6 +16,7 @@ reset handling for free), import it here and list its names in ``__all__``.
 from .denoise import ScoreDenoise, ScoreDenoiseNet, score_denoise
 from .features import PointNetFeatures
 from .ground import GroundRemoval, ransac_ground_mask
+from .new_scans import NewScansOnly
 from .noise import LidarNoise, lidar_noise
 from .pointnet import PointNetEncoder, load_pointnet_encoder
 from .segmentation import PointSegmentation, segment_points
@@ -27,6 +30,7 @@ __all__ = [
     "PointSegmentation",
     "ScoreDenoise",
     "PointNetFeatures",
+    "NewScansOnly",
     # networks
     "ScoreDenoiseNet",
     "PointNetEncoder",

@@ -1,6 +1,7 @@
 """Batched simulation speed (``uav-bench parts=[batch]``): the TorchRL env at N races per process against
 the raw PyBullet floor at the same N, its memory, and the sync collector with the full transform chain and
-the frozen PointNet policy at N envs per process against one env, side by side in one run.
+the frozen PointNet policy at N envs per process against one env, side by side in one run, at the
+config's LiDAR rate and at the slower rates of ``collector_lidar_rates_hz``.
 
 Each env size runs in a fresh process (``spawn``), so the RSS reported is that of a process holding
 that batch alone.
@@ -81,16 +82,33 @@ def _collector_worker(cfg: dict, chain: list, n: int | None, frames: int, repeat
     queue.put(frames / seconds)
 
 
-def bench_batch_collector(cfg: dict, chain: list, sizes: list[int], frames: int, repeats: int) -> list[dict]:
+def bench_batch_collector(cfg: dict, chain: list, sizes: list[int], frames: int, repeats: int,
+                          lidar_rates: list[float] = ()) -> list[dict]:
     """Rows: sync-collector frames/s with ``chain`` and the policy on top, one env (``N=1``, unbatched)
-    against N envs per process, each in a fresh process, the ratio to the single env."""
+    against N envs per process, each in a fresh process, with the ratio to the single env; then for each
+    LiDAR rate of ``lidar_rates`` (Hz, below the control rate) one env and N envs at that rate, with their
+    ratios to the single env at the config's rate and at the same LiDAR rate."""
     single = _in_process(_collector_worker, cfg, chain, None, frames, repeats)
-    rows = [{"name": "collector, one env, full chain + PointNet policy", "median": single, "unit": "frames/s",
-             "notes": f"{1e3 / single:.2f} ms/frame; sync Collector, {frames} frames a batch"}]
+    rate = cfg.get("lidar", {}).get("rate_hz")
+    label = "a scan per step" if rate is None else f"LiDAR at {rate:g} Hz"
+    rows = [{"name": f"collector, one env, full chain + PointNet policy, {label}", "median": single,
+             "unit": "frames/s", "notes": f"{1e3 / single:.2f} ms/frame; sync Collector, {frames} frames a batch"}]
     for n in sizes:
         fps = _in_process(_collector_worker, cfg, chain, n, frames, repeats)
-        rows.append({"name": f"collector, N={n} envs per process, full chain + PointNet policy", "median": fps,
-                     "unit": "frames/s", "notes": f"{1e3 / fps:.2f} ms/frame; {fps / single:.2f}x the one-env collector"})
+        rows.append({"name": f"collector, N={n} envs per process, full chain + PointNet policy, {label}",
+                     "median": fps, "unit": "frames/s",
+                     "notes": f"{1e3 / fps:.2f} ms/frame; {fps / single:.2f}x the one-env collector"})
+    for hz in lidar_rates:
+        slow = {**cfg, "lidar": {**cfg.get("lidar", {}), "rate_hz": float(hz)}}
+        one = _in_process(_collector_worker, slow, chain, None, frames, repeats)
+        rows.append({"name": f"collector, one env, full chain + PointNet policy, LiDAR at {hz:g} Hz", "median": one,
+                     "unit": "frames/s", "notes": f"{1e3 / one:.2f} ms/frame; {one / single:.2f}x the one-env collector"})
+        for n in sizes:
+            fps = _in_process(_collector_worker, slow, chain, n, frames, repeats)
+            rows.append({"name": f"collector, N={n} envs per process, full chain + PointNet policy, LiDAR at {hz:g} Hz",
+                         "median": fps, "unit": "frames/s",
+                         "notes": f"{1e3 / fps:.2f} ms/frame; {fps / single:.2f}x the one-env collector, "
+                                  f"{fps / one:.2f}x one env at {hz:g} Hz"})
     return rows
 
 

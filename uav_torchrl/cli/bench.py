@@ -3,7 +3,7 @@
     uav-bench                      # env part at the default config
     uav-bench parts=[env,train,transforms]
     uav-bench steps=1000 repeats=5 rival=none
-    uav-bench parts=[batch] batch_sizes=[1,4,16,64] collector_batch_sizes=[16]
+    uav-bench parts=[batch] batch_sizes=[1,4,16,64] collector_batch_sizes=[16] collector_lidar_rates_hz=[10]
     uav-bench parts=[export] export_checkpoint=checkpoints/ppo_mlp_scratch.pt export_formats=[pt2]
 """
 
@@ -20,6 +20,7 @@ from omegaconf import DictConfig
 from ..bench.env_speed import bench_env
 from ..envs.torchrl_env import env_sections
 from ..logging.files import atomic_write_json
+from ..sim.lidar import LidarParams
 from ..params import to_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import BenchConfig, validate
@@ -45,6 +46,9 @@ def main(cfg: DictConfig) -> None:
     bad = [n for n in [*params.batch_sizes, *params.collector_batch_sizes] if isinstance(n, bool) or not isinstance(n, int) or n < 1]
     if bad:
         raise ValueError(f"batch_sizes and collector_batch_sizes take integers >= 1, got {bad}")
+    control_hz = to_dict(params)["env"]["world"]["control_hz"]
+    for hz in params.collector_lidar_rates_hz:  # refused here, not in a bench worker minutes later
+        LidarParams(rate_hz=hz).steps_per_scan(control_hz)
     if "export" in params.parts:
         if not Path(params.export_checkpoint).is_file():
             raise ValueError(f"export_checkpoint={params.export_checkpoint!r} is not a file (a uav-torchrl checkpoint)")
@@ -84,7 +88,7 @@ def main(cfg: DictConfig) -> None:
         rows += bench_batch_env(env_cfg, list(params.batch_sizes), params.steps, params.repeats, params.seed)
         if params.transforms:
             rows += bench_batch_collector(env_cfg, params.transforms, list(params.collector_batch_sizes), frames=1024,
-                                          repeats=params.repeats)
+                                          repeats=params.repeats, lidar_rates=list(params.collector_lidar_rates_hz))
     if "export" in params.parts:
         print(f"export part: {params.export_checkpoint}, {list(params.export_formats)} ...", flush=True)
         from ..bench.export_speed import bench_export

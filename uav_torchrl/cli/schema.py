@@ -75,6 +75,7 @@ class BenchConfig(TaskConfig):
     transforms: Any = None  # the point-cloud chain timed by the train part (conf/transforms/)
     batch_sizes: list = field(default_factory=lambda: [1, 4, 16, 64])  # envs per process timed by the batch part
     collector_batch_sizes: list = field(default_factory=lambda: [16])  # ... and by its collector rows
+    collector_lidar_rates_hz: list = field(default_factory=lambda: [10.0])  # ... again with a LiDAR this slow
     export_checkpoint: str = "checkpoints/ppo_pointnet_soccer_easy.pt"  # the policy the export part times
     export_formats: list = field(default_factory=lambda: ["pt2", "aoti"])  # pt2 | aoti | onnx: the exported paths timed
 

@@ -16,6 +16,7 @@ repeats: 3
 parts: [env]                 # env | train | transforms | batch | export
 batch_sizes: [1, 4, 16, 64]  # envs per process timed by the batch part (TorchRL env, raw floor, RSS)
 collector_batch_sizes: [16]  # ... and by its collector rows (full chain + PointNet policy vs one env)
+collector_lidar_rates_hz: [10.0]  # ... again with the LiDAR at these rates (Hz; must divide env.world.control_hz)
 export_checkpoint: checkpoints/ppo_pointnet_soccer_easy.pt  # the policy the export part times (one step)
 export_formats: [pt2, aoti, onnx]  # the exported paths it times beside the Python path (pt2 always)
 

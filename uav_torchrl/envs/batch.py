@@ -76,10 +76,15 @@ class GateRaceBatch:
         results = self.world.step(commands, envs, rngs=[env.np_random for env in stepping], replays=replays)
         for env, result in zip(stepping, results):
             env.settle_step(result)
-        dist, labels, _ = self.world.cast(envs)
+        scanning = [j for j, env in enumerate(stepping) if env.scan_due]  # a slower LiDAR holds its scan
+        hits: list[tuple | None] = [None] * len(envs)
+        if scanning:
+            dist, labels, _ = self.world.cast([envs[j] for j in scanning])
+            for row, j in enumerate(scanning):
+                hits[j] = (dist[row], labels[row])
         out: list[tuple | None] = [None] * self.num_envs
         for j, (i, env) in enumerate(zip(envs, stepping)):
-            out[i] = env.finish_step((dist[j], labels[j]))
+            out[i] = env.finish_step(hits[j])
         return out
 
     def close(self) -> None:

@@ -19,6 +19,8 @@ Termination
     of sim time (300 s, the paper's timer) or ``env.max_steps``.
 Info (every step)
     ``truth_points`` (R, 3), ``truth_labels`` (R,) (0 background, 1 gate, 2 drone, -1 no hit),
+    ``scan_fresh`` (the LiDAR scanned at this step; with ``lidar.rate_hz`` below the control rate the
+    observation holds the last scan, in the body frame of the pose it was cast from, between scans),
     ``gates_passed``, ``next_gate``, ``crashed``, ``crash_cause`` ("", "gate", "ground", "drone"), ``lost``,
     ``completed`` (all ``env.laps`` laps flown without crash or loss),
     ``sim_time_s``, ``position`` (world), the reward terms; ``lap_time_s`` only at the step a lap completes;
@@ -36,7 +38,7 @@ Config (``conf/env/race.yaml`` unless noted; defaults)
     ``env.observed_gates``                  2
     ``env.state_frame``                     ``body`` | ``heading`` (the action's frame)
     ``env.track_file`` / ``track=``         a YAML path / ``soccer_easy``, ``soccer_medium``, ``random``
-    ``lidar.*`` (``conf/lidar/``)           16 x 48 rays, 90 deg, 0.3-40 m, noise on
+    ``lidar.*`` (``conf/lidar/``)           16 x 48 rays, 90 deg, 0.3-40 m, noise on, a scan per step
     ``rival.*`` (``conf/rival/``)           spline baseline at 10 m/s, 5 m/s^2; ``rival=none``
     ``reward.*`` (``conf/reward/``)         term weights
     ======================================  =======================================================
@@ -104,6 +106,8 @@ class GateRaceEnv(gym.Env):
             self._owns_world = False
             slot.set_track(self.base_track)
         self._dirs32 = ray_directions(self.lidar_params).astype(np.float32)
+        self.steps_per_scan = self.lidar_params.steps_per_scan(p.world.control_hz)
+        self._scan = None  # the latest LiDAR scan, held between scans of a LiDAR slower than the control rate
         self.control_dt = 1.0 / p.world.control_hz
         self.physics_dt = self.world.physics_dt
         n_rays = self.lidar_params.num_rays
@@ -147,6 +151,7 @@ class GateRaceEnv(gym.Env):
             self.world.reset_drone(1, start, yaw, spinning=start[2] > 0.3)
         self.t = 0.0
         self.steps = 0
+        self._scan = None  # the reset observation always holds a new scan
         self.last_action = np.zeros(4, np.float32)
         self.reward_sums = dict.fromkeys(TERMS, 0.0)
         self.crash_cause = ""
@@ -261,11 +266,16 @@ class GateRaceEnv(gym.Env):
             info["lap_time_s"] = self.progress.lap_times[-1]
         self._pending = (float(sum(terms.values())), terminated, truncated, info)
 
+    @property
+    def scan_due(self) -> bool:
+        """Whether the LiDAR scans at the current step (every ``steps_per_scan``-th step of the episode)."""
+        return self.steps % self.steps_per_scan == 0
+
     def finish_step(self, hits: tuple[np.ndarray, np.ndarray] | None = None):
         """The Gymnasium step's outputs ``(obs, reward, terminated, truncated, info)`` of the settled step.
 
         ``hits``: this env's LiDAR ray hits (distances, labels) when the caller cast them in one batch with
-        other envs' (``RaceWorld.cast``); cast here otherwise."""
+        other envs' (``RaceWorld.cast``, for the envs whose ``scan_due``); cast here otherwise."""
         reward, terminated, truncated, info = self._pending
         obs, info = self._observe(self.np_random, info, hits)
         return obs, reward, terminated, truncated, info
@@ -290,12 +300,16 @@ class GateRaceEnv(gym.Env):
 
     def _observe(self, rng: np.random.Generator, info: dict, hits: tuple[np.ndarray, np.ndarray] | None = None):
         s = self.world.state(0)
-        dist, labels = self.world.cast()[:2] if hits is None else hits
-        scan = scan_from_hits(dist, labels, self._dirs32, self.lidar_params, rng)
+        fresh = self.scan_due or self._scan is None
+        if fresh:
+            dist, labels = self.world.cast()[:2] if hits is None else hits
+            self._scan = scan_from_hits(dist, labels, self._dirs32, self.lidar_params, rng)
+        scan = self._scan
         state = state_vector(s, self.last_action, self.upcoming_gates(), self.params.state_frame)
         obs = {"lidar": {"points": scan.points, "mask": scan.mask.astype(np.int8)}, "state": state}
         info["truth_points"] = scan.truth_points
         info["truth_labels"] = scan.truth_labels
+        info["scan_fresh"] = fresh
         return obs, info
 
     def _info_base(self) -> dict:

@@ -1,6 +1,7 @@
 """``GateRaceTorchEnv``: the gate race as a native TorchRL ``EnvBase`` around ``GateRaceEnv``.
 
 Out (per step, the keys of docs/interfaces.md): ``("lidar", "points")`` (R, 3) float32, ``("lidar", "mask")`` (R,) bool,
+``("lidar", "fresh")`` () bool (the LiDAR scanned at this step, else the points are the last scan's),
 ``"state"`` (S,) float32, ``("race", k)`` metrics read from ``info`` (``RACE_KEYS``), ``("reward_terms",
 name)`` float32 per reward term, with ``truth=True`` also ``("truth", "points")`` (R, 3) and
 ``("truth", "labels")`` (R,) int64; ``reward`` (1,), ``done``/``terminated``/``truncated`` (1,) bool.
@@ -112,6 +113,7 @@ class GateRaceTorchEnv(EnvBase):
             "lidar": Composite(
                 points=Bounded(-r_max, r_max, (n_rays, 3), dtype=torch.float32),
                 mask=Binary(n=n_rays, shape=(n_rays,), dtype=torch.bool),
+                fresh=Unbounded((), dtype=torch.bool),
             ),
             "state": Unbounded((race.state_dim,), dtype=torch.float32),
             **info_specs(n_rays, truth),
@@ -140,7 +142,8 @@ class GateRaceTorchEnv(EnvBase):
     def _arrays(self, observations: list[dict], infos: list[dict]) -> dict:
         arrays = {
             "lidar": {"points": np.stack([o["lidar"]["points"] for o in observations]),
-                      "mask": np.stack([o["lidar"]["mask"] for o in observations]).astype(bool)},
+                      "mask": np.stack([o["lidar"]["mask"] for o in observations]).astype(bool),
+                      "fresh": np.array([info["scan_fresh"] for info in infos])},
             "state": np.stack([o["state"] for o in observations]),
         }
         arrays.update(info_arrays(infos, self.truth))

@@ -102,7 +102,7 @@ class EnvFactory:
     """Picklable ``make_torchrl_env`` for worker processes (``import torchrl`` forces ``spawn``).
 
     ``pipeline``: point-cloud transforms appended after the env (``envs/pipeline.py``), e.g. the
-    denoise -> segment -> PointNet-features chain of ``conf/transforms/``. ``num_envs``: as in
+    denoise -> segment -> PointNet-features chain of ``conf/transforms/``, in one ``NewScansOnly``. ``num_envs``: as in
     ``make_torchrl_env`` (a batch of N races per process).
     """
 
@@ -131,10 +131,13 @@ class EnvFactory:
         env = make_torchrl_env(self.cfg, truth=self.truth, backend=self.backend, wrap=self._wrap if self.record else None,
                                num_envs=self.num_envs)
         if self.pipeline:
+            from transforms import NewScansOnly
+
             from .pipeline import build_pipeline
 
-            for transform in build_pipeline(self.pipeline):
-                env.append_transform(transform)
+            # one chain pass per new scan: a held scan (lidar.rate_hz below the control rate) and the envs
+            # that are not reset at a partial reset keep their outputs
+            env.append_transform(NewScansOnly(*build_pipeline(self.pipeline)))
         return env
 
 

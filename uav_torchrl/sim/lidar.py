@@ -1,7 +1,8 @@
 """Ray-cast LiDAR with a seedable noise model: the pattern, and a scan from its hits.
 
 ``RaceWorld.cast`` traces the pattern of every env's agent with PyBullet's ``rayTestBatch``. A scan is a
-fixed pattern of ``channels x rays_per_channel`` unit directions in the body frame. Rays start at
+fixed pattern of ``channels x rays_per_channel`` unit directions in the body frame, cast ``rate_hz`` times a second (by
+default at every control step; a slower LiDAR holds its last scan in between, as a real one does). Rays start at
 ``range_min`` (outside the drone's own body, so no self-hits) and end at ``range_max``. Out:
 
 - ``points`` (R, 3) float32 body-frame points with noise, zeros where there is no return;
@@ -13,7 +14,7 @@ fixed pattern of ``channels x rays_per_channel`` unit directions in the body fra
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -47,6 +48,7 @@ class LidarParams:
     horizontal_fov_deg: float = 90.0  # centred on body +x
     range_min: float = 0.3
     range_max: float = 40.0
+    rate_hz: Optional[float] = None  # scans per second; None: one per control step (env.world.control_hz)
     noise: LidarNoiseParams = field(default_factory=LidarNoiseParams)
 
     def __post_init__(self) -> None:
@@ -59,6 +61,19 @@ class LidarParams:
         lo, hi = self.vertical_fov_deg
         if not -90 <= lo <= hi <= 90:
             raise ValueError(f"lidar.vertical_fov_deg must satisfy -90 <= low <= high <= 90, got {self.vertical_fov_deg}")
+        if self.rate_hz is not None and (isinstance(self.rate_hz, bool) or not 0 < self.rate_hz < float("inf")):
+            raise ValueError(f"lidar.rate_hz must be null (one scan per control step) or a positive number, got {self.rate_hz!r}")
+
+    def steps_per_scan(self, control_hz: int) -> int:
+        """Control steps per scan at ``control_hz``: ``rate_hz`` must divide the control rate."""
+        if self.rate_hz is None:
+            return 1
+        steps = control_hz / self.rate_hz
+        if steps < 1 or abs(steps - round(steps)) > 1e-9:
+            valid = [control_hz // k for k in range(1, control_hz + 1) if control_hz % k == 0]
+            raise ValueError(f"lidar.rate_hz={self.rate_hz} must divide env.world.control_hz={control_hz}: "
+                             f"valid rates {valid} (or null: one scan per control step)")
+        return int(round(steps))
 
     @property
     def num_rays(self) -> int:

@@ -6,6 +6,7 @@ vertical_fov_deg: [-15.0, 15.0]
 horizontal_fov_deg: 90.0
 range_min: 0.3               # m; rays start outside the drone's own body
 range_max: 40.0              # m
+rate_hz: null                # scans per second (must divide env.world.control_hz); null: one per control step
 noise:
   enabled: true
   range_sigma: 0.03          # m, Gaussian range noise
