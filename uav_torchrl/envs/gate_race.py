@@ -108,6 +108,7 @@ class GateRaceEnv(gym.Env):
         self._dirs32 = ray_directions(self.lidar_params).astype(np.float32)
         self.steps_per_scan = self.lidar_params.steps_per_scan(p.world.control_hz)
         self._scan = None  # the latest LiDAR scan, held between scans of a LiDAR slower than the control rate
+        self._lidar_clock = 0  # control steps since the env was made: the LiDAR keeps its phase across resets
         self.control_dt = 1.0 / p.world.control_hz
         self.physics_dt = self.world.physics_dt
         n_rays = self.lidar_params.num_rays
@@ -223,6 +224,7 @@ class GateRaceEnv(gym.Env):
         t0 = self.t
         self.t += result.substeps_run * self.physics_dt
         self.steps += 1
+        self._lidar_clock += 1
 
         laps_before = self.progress.laps_done
         gate_before = self.progress.next_gate
@@ -268,8 +270,10 @@ class GateRaceEnv(gym.Env):
 
     @property
     def scan_due(self) -> bool:
-        """Whether the LiDAR scans at the current step (every ``steps_per_scan``-th step of the episode)."""
-        return self.steps % self.steps_per_scan == 0
+        """Whether the LiDAR scans at the current step: every ``steps_per_scan``-th control step since the env
+        was made, across episodes (a reset scans at once too). The envs of a batch step together, so they
+        scan at the same steps and the point-cloud chain runs on the whole batch at once."""
+        return self._lidar_clock % self.steps_per_scan == 0
 
     def finish_step(self, hits: tuple[np.ndarray, np.ndarray] | None = None):
         """The Gymnasium step's outputs ``(obs, reward, terminated, truncated, info)`` of the settled step.
