@@ -134,3 +134,24 @@ def test_chain_benchmark_times_the_chain_with_and_without_the_kernels_side_by_si
     assert all(r["median"] > 0 for r in rows)
     assert "compiled kernels" in rows[3]["notes"] and "x the time with the kernels" in rows[4]["notes"]
     assert len(bench_chain({}, chain, frames=2, warmup=0, compare_kernels=False)) == 4
+
+
+@pytest.mark.parametrize("spread_m", [4.0, 30.0])
+def test_compiled_local_moments_equal_the_float64_moments_and_the_torch_pass_to_its_rounding(spread_m):
+    """The C loop sums about each query in double: it agrees with the float64 matmul form to float32
+    rounding, where the float32 matmul form (the path without the kernels) loses ~1e-4 at range."""
+    from transforms.segnet import local_moments
+
+    g = torch.Generator().manual_seed(3)
+    pts, mask = torch.randn(3, 300, 3, generator=g) * spread_m, torch.rand(3, 300, generator=g) < 0.75
+    pts = torch.where(mask.unsqueeze(-1), pts, 0.0)
+    queries = torch.cat([pts[:, 7:60], torch.full((3, 2, 3), 500.0)], dim=1)  # two queries with no neighbour
+    fast = local_moments(pts, mask, (1.0, 3.0), queries=queries)
+    one = local_moments(pts[1:2], mask[1:2], (1.0, 3.0), queries=queries[1:2])
+    with _native.switched_off():
+        exact = local_moments(pts.double(), mask, (1.0, 3.0), queries=queries.double())
+        single = local_moments(pts, mask, (1.0, 3.0), queries=queries)
+    assert fast.dtype == torch.float32 and fast.shape == (3, 55, 20)
+    torch.testing.assert_close(fast.double(), exact, rtol=1e-6, atol=1e-6)
+    torch.testing.assert_close(fast, single, rtol=1e-3, atol=1e-3)
+    torch.testing.assert_close(one, fast[1:2])

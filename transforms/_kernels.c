@@ -161,3 +161,80 @@ void neighbour_mean_offset(const float *p, const int64_t *idx, int64_t n, int64_
         out[i * 3 + 2] = s2 / (float)k - p[i * 3 + 2];
     }
 }
+
+/* Local shape moments (segnet.py's local_moments) of queries q (b, k, 3) among the valid points p (b, n, 3)
+   of their cloud (valid (b, n), or NULL: all valid), for ns scales: neighbour j weighs
+   w = max(0, 1 - |p_j - q|^2 / sigma^2), sigma = scale * max(base, per_m |q|). Out (b, k, ns * 10) per scale:
+   log c, E[d] / sigma (3), Cov(d) / sigma^2 (6: xx yy zz xy xz yz), with d = p_j - q, c = max(sum w, 1e-6) and
+   E the w-weighted mean (sums over c). Sums in double of the offsets d, so no cancellation at long range.
+   Per query one vectorisable pass of squared distances over the cloud's valid points, then the sums over the
+   points within reach of the largest scale. Returns 0, or -1 when out of memory. */
+int local_moments(const float *p, const uint8_t *valid, int64_t b, int64_t n, const float *q, int64_t k,
+                  const double *scales, int64_t ns, double base, double per_m, float *out)
+{
+    float *buf = (float *)malloc((size_t)(4 * n + 1) * sizeof(float));
+    int64_t *near = (int64_t *)malloc((size_t)(n + 1) * sizeof(int64_t));
+    if (!buf || !near) { free(buf); free(near); return -1; }
+    float *xs = buf, *ys = buf + n, *zs = buf + 2 * n, *d2 = buf + 3 * n;
+    double smax = 0.0;
+    for (int64_t s = 0; s < ns; ++s) smax = scales[s] > smax ? scales[s] : smax;
+    for (int64_t c = 0; c < b; ++c) {
+        int64_t m = 0;  /* the cloud's valid points, as three arrays */
+        for (int64_t j = 0; j < n; ++j) {
+            if (valid && !valid[c * n + j]) continue;
+            xs[m] = p[(c * n + j) * 3]; ys[m] = p[(c * n + j) * 3 + 1]; zs[m] = p[(c * n + j) * 3 + 2]; ++m;
+        }
+        for (int64_t i = 0; i < k; ++i) {
+            const float *qi = q + (c * k + i) * 3;
+            const float fx = qi[0], fy = qi[1], fz = qi[2];
+            const double qx = fx, qy = fy, qz = fz;
+            double r = sqrt(qx * qx + qy * qy + qz * qz) * per_m;
+            if (r < base) r = base;
+            for (int64_t j = 0; j < m; ++j) {
+                const float dx = xs[j] - fx, dy = ys[j] - fy, dz = zs[j] - fz;
+                d2[j] = dx * dx + dy * dy + dz * dz;
+            }
+            const float reach = (float)(smax * r * smax * r * 1.0001);  /* float rounding of d2: keep the edge */
+            int64_t cnt = 0;
+            for (int64_t j = 0; j < m; ++j) if (d2[j] < reach) near[cnt++] = j;
+            float *o = out + (c * k + i) * ns * 10;
+            for (int64_t s = 0; s < ns; ++s) {
+                const double sig = scales[s] * r, inv = 1.0 / (sig * sig);
+                double m0 = 0, m1 = 0, m2 = 0, m3 = 0, m4 = 0, m5 = 0, m6 = 0, m7 = 0, m8 = 0, m9 = 0;
+                for (int64_t t = 0; t < cnt; ++t) {
+                    const int64_t j = near[t];
+                    const double dx = xs[j] - qx, dy = ys[j] - qy, dz = zs[j] - qz;
+                    const double w = 1.0 - (dx * dx + dy * dy + dz * dz) * inv;
+                    if (w <= 0.0) continue;
+                    m0 += w; m1 += w * dx; m2 += w * dy; m3 += w * dz;
+                    m4 += w * dx * dx; m5 += w * dy * dy; m6 += w * dz * dz;
+                    m7 += w * dx * dy; m8 += w * dx * dz; m9 += w * dy * dz;
+                }
+                float *f = o + s * 10;
+                if (m0 < 1e-6) {  /* (almost) no neighbour: the moments about the origin over c = 1e-6, as the torch path */
+                    const double cw = 1e-6;
+                    const double mx = (m1 + qx * m0) / cw, my = (m2 + qy * m0) / cw, mz = (m3 + qz * m0) / cw;
+                    const double sxx = (m4 + 2 * qx * m1 + qx * qx * m0) / cw, syy = (m5 + 2 * qy * m2 + qy * qy * m0) / cw;
+                    const double szz = (m6 + 2 * qz * m3 + qz * qz * m0) / cw;
+                    const double sxy = (m7 + qx * m2 + qy * m1 + qx * qy * m0) / cw;
+                    const double sxz = (m8 + qx * m3 + qz * m1 + qx * qz * m0) / cw;
+                    const double syz = (m9 + qy * m3 + qz * m2 + qy * qz * m0) / cw;
+                    f[0] = (float)log(cw);
+                    f[1] = (float)((mx - qx) / sig); f[2] = (float)((my - qy) / sig); f[3] = (float)((mz - qz) / sig);
+                    f[4] = (float)((sxx - mx * mx) * inv); f[5] = (float)((syy - my * my) * inv);
+                    f[6] = (float)((szz - mz * mz) * inv); f[7] = (float)((sxy - mx * my) * inv);
+                    f[8] = (float)((sxz - mx * mz) * inv); f[9] = (float)((syz - my * mz) * inv);
+                    continue;
+                }
+                const double ex = m1 / m0, ey = m2 / m0, ez = m3 / m0;
+                f[0] = (float)log(m0);
+                f[1] = (float)(ex / sig); f[2] = (float)(ey / sig); f[3] = (float)(ez / sig);
+                f[4] = (float)((m4 / m0 - ex * ex) * inv); f[5] = (float)((m5 / m0 - ey * ey) * inv);
+                f[6] = (float)((m6 / m0 - ez * ez) * inv); f[7] = (float)((m7 / m0 - ex * ey) * inv);
+                f[8] = (float)((m8 / m0 - ex * ez) * inv); f[9] = (float)((m9 / m0 - ey * ez) * inv);
+            }
+        }
+    }
+    free(buf); free(near);
+    return 0;
+}

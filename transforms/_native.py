@@ -133,6 +133,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.gather_max_add_relu.restype = None
     lib.neighbour_mean_offset.argtypes = [ptr, ptr, i64, i64, ptr]
     lib.neighbour_mean_offset.restype = None
+    lib.local_moments.argtypes = [ptr, ptr, i64, i64, ptr, i64, ptr, i64, ctypes.c_double, ctypes.c_double, ptr]
+    lib.local_moments.restype = ctypes.c_int
 
 
 KERNELS = NativeLibrary(SOURCE, _declare, "transforms")
@@ -196,4 +198,20 @@ def neighbour_mean_offset(lib: ctypes.CDLL, p: torch.Tensor, flat_idx: torch.Ten
     (N * k,) int64 -> (N, 3)."""
     out = torch.empty_like(p)
     lib.neighbour_mean_offset(p.data_ptr(), flat_idx.data_ptr(), p.shape[0], k, out.data_ptr())
+    return out
+
+
+def local_moments(lib: ctypes.CDLL, p: np.ndarray, valid: np.ndarray | None, q: np.ndarray, scales, base: float,
+                  per_m: float) -> np.ndarray:
+    """``_kernels.c``'s local_moments: p (B, N, 3) float32, valid (B, N) bool or None, q (B, K, 3) float32
+    -> (B, K, 10 * len(scales)) float32 (segnet.py's ``local_moments``, summed in double)."""
+    b, n, _ = p.shape
+    k = q.shape[1]
+    p, q = np.ascontiguousarray(p, dtype=np.float32), np.ascontiguousarray(q, dtype=np.float32)
+    v = None if valid is None else np.ascontiguousarray(valid, dtype=np.uint8)
+    sc = np.ascontiguousarray(scales, dtype=np.float64)
+    out = np.empty((b, k, 10 * len(sc)), dtype=np.float32)
+    if lib.local_moments(p.ctypes.data, None if v is None else v.ctypes.data, b, n, q.ctypes.data, k, sc.ctypes.data,
+                         len(sc), float(base), float(per_m), out.ctypes.data):
+        raise MemoryError("local_moments: out of memory")
     return out

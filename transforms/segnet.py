@@ -14,6 +14,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from . import _native
 from ._checks import check_int_at_least
 from ._inference import DerivedWeights, dense_numpy, layer_arrays, layer_norm_numpy, matmul, numpy_ok
 from .pointnet import PointNetEncoder, _SharedMLP, _widths, masked_max_pool
@@ -35,15 +36,21 @@ def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float 
     For each scale s, neighbour j of point i weighs ``max(0, 1 - |p_j - p_i|^2 / sigma_i^2)`` with
     ``sigma_i = s * max(base, per_m * |p_i|)`` (neighbourhoods grow with range like the ray spacing);
     only valid neighbours count. Features: log of the weight sum, the weighted mean offset / sigma_i (3)
-    and the weighted covariance / sigma_i^2 (6: xx yy zz xy xz yz). All with matmuls (no kNN sort; a compact kernel, not exp,
-    whose underflow is slow on CPU).
+    and the weighted covariance / sigma_i^2 (6: xx yy zz xy xz yz). A compact kernel, not exp, whose underflow
+    is slow on CPU. On the CPU with the compiled kernels (``transforms._native``) one C loop over the pairs,
+    summed in double about the query (exact where the matmul form loses digits at long range); otherwise
+    matmuls (no kNN sort) in torch, or numpy for one cloud.
     ``points`` must be zero at invalid entries; ``mask`` may be ``None`` when all are valid.
     """
+    qp = points if queries is None else queries
+    lib = _native.library_for(points) if numpy_ok(points) and numpy_ok(qp) and _native.library_for(qp) else None
+    if lib is not None:  # one C loop over the pairs within reach: no (B, N, K) temporaries
+        valid = None if mask is None else mask.numpy()
+        return torch.from_numpy(_native.local_moments(lib, points.numpy(), valid, qp.numpy(), scales, base, per_m))
     if points.shape[0] == 1 and numpy_ok(points) and (queries is None or numpy_ok(queries)):  # one cloud: numpy
         q = points[0] if queries is None else queries[0]
         valid = None if mask is None else mask[0].numpy()
         return torch.from_numpy(_local_moments_numpy(points[0].numpy(), q.numpy(), valid, scales, base, per_m))[None]
-    qp = points if queries is None else queries
     sc = torch.tensor([float(v) for v in scales], dtype=points.dtype, device=points.device).view(-1, 1, 1, 1)
     sq = (points * points).sum(-1)
     sq_q = sq if queries is None else (qp * qp).sum(-1)
@@ -274,7 +281,10 @@ class PointSegNet(nn.Module):
         a = self._derived.get(self, self._numpy_layers)
         h = matmul(local, a["local_proj"][0]) + (a["local_proj"][1] + matmul(glob[None], a["global_proj"]))
         if self.moments:
-            mom = _local_moments_numpy(points, queries, None, self.moments, MOMENT_BASE, MOMENT_PER_M)
+            lib = _native.library_for(points)
+            mom = (_native.local_moments(lib, points[None], None, queries[None], self.moments, MOMENT_BASE, MOMENT_PER_M)[0]
+                   if lib is not None else
+                   _local_moments_numpy(points, queries, None, self.moments, MOMENT_BASE, MOMENT_PER_M))
             h += matmul(dense_numpy(mom, a["moment"]), a["moment_proj"])
         if a["norm0"] is not None:
             h = layer_norm_numpy(h, *a["norm0"])
