@@ -132,18 +132,28 @@ class ScoreDenoiseNet(nn.Module):
         idx = knn_graph(self.graph_space(points), mask, self.k, self.window)
         flat_idx, k = _flat_index(idx), idx.shape[-1]
         p = points.reshape(b * m, 3).contiguous()
+        rows = None
+        if b > 1:  # a batch: run on the valid rows only (a valid point's neighbours are valid points)
+            flat_mask = mask.reshape(b * m)
+            if not all_true(flat_mask):
+                rows = flat_mask.nonzero().squeeze(1)
+                position = torch.zeros(b * m, dtype=torch.long, device=p.device)
+                position[rows] = torch.arange(rows.numel(), device=p.device)
+                flat_idx = position[flat_idx.view(b * m, k)[rows].reshape(-1)]
+                p = p[rows]
+        n = p.shape[0]
         lib = _native.library_for(p)
         if lib is not None:  # the gathers, means and maxes in compiled loops (the same values)
             cen = _native.neighbour_mean_offset(lib, p, flat_idx, k)
         else:
-            cen = p.index_select(0, flat_idx).view(b * m, k, 3).mean(dim=1) - p  # mean neighbour offset
+            cen = p.index_select(0, flat_idx).view(n, k, 3).mean(dim=1) - p  # mean neighbour offset
         inp = p
         for layer, (weight, bias) in enumerate(fused["layers"]):
             y = torch.addmm(bias, inp, weight)  # [neighbour part | centre part (| score_in's part)]
             if lib is not None:
                 h = _native.gather_max_add_relu(lib, y, flat_idx, k, w)
             else:
-                h = torch.relu_(y[:, :w].index_select(0, flat_idx).view(b * m, k, w).amax(dim=1) + y[:, w: 2 * w])
+                h = torch.relu_(y[:, :w].index_select(0, flat_idx).view(n, k, w).amax(dim=1) + y[:, w: 2 * w])
             if layer + 1 < self.n_layers:
                 inp = torch.cat([inp, h], dim=-1)
         z0 = torch.addmm(y[:, 2 * w:], torch.cat([cen, h], dim=-1), fused["rest"])
@@ -153,6 +163,10 @@ class ScoreDenoiseNet(nn.Module):
             step = torch.addmm(fused["out_bias"], torch.relu(z), fused["out"])
             scale = step_size * decay**t
             x = x + step if scale == 1.0 else x + scale * step
+        if rows is not None:
+            out = points.reshape(b * m, 3).clone()
+            out[rows] = x
+            return out.view(b, m, 3)
         return torch.where(mask.unsqueeze(-1), x.view(b, m, 3), points)
 
     def _fuse(self) -> dict:

@@ -36,7 +36,13 @@ def knn_graph(points: torch.Tensor, mask: torch.Tensor, k: int, window: int = 0)
         dist, idx = d.topk(k, dim=-1, largest=False, sorted=False)
         return torch.where(torch.isinf(dist), ar, idx)
     w, h = int(window), int(window) // 2
-    az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
+    if points.device.type == "cpu" and not torch.compiler.is_compiling():
+        # the numpy search's azimuths: torch's vectorised atan2 differs from numpy's in the last bit on
+        # some CPUs (AVX-512), which reorders the rays of a LiDAR column and so changes the windows
+        p = points.detach().numpy()
+        az = torch.from_numpy(_azimuths(p, mask.numpy()))
+    else:
+        az = torch.atan2(points[..., 1], points[..., 0]).masked_fill(~mask, 10.0)  # invalid ones sort last
     # stable: rays of one LiDAR column share an azimuth, and a stable order makes the window the same
     # whether or not the invalid points are in the array (see valid_subset)
     order = _stable_argsort(az) if torch.compiler.is_exporting() else az.argsort(dim=1, stable=True)
@@ -63,6 +69,11 @@ def _stable_argsort(x: torch.Tensor) -> torch.Tensor:
     return below.sum(dim=2).argsort(dim=1)
 
 
+def _azimuths(p: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Azimuth of each point around the sensor (B, M), 10 at invalid points (they sort last)."""
+    return np.where(valid, np.arctan2(p[..., 1], p[..., 0]), np.float32(10.0))
+
+
 _FAR = 1e15  # where the numpy search parks invalid points: squared distances ~1e30, finite in float32
 
 
@@ -71,8 +82,7 @@ def _window_knn_cpu(p: np.ndarray, valid: np.ndarray, k: int, w: int) -> np.ndar
     tensors'): (B, M, D) points, (B, M) bool -> (B, M, k) int64 indices. After the azimuth sort, a float32
     cloud takes the compiled loop where it loads (``transforms._native``: the same arithmetic, so the same
     indices), anything else the numpy search."""
-    order = np.argsort(np.where(valid, np.arctan2(p[..., 1], p[..., 0]), np.float32(10.0)),  # invalid ones last
-                       axis=1, kind="stable")  # stable: see knn_graph
+    order = np.argsort(_azimuths(p, valid), axis=1, kind="stable")  # stable: see knn_graph
     lib = _native.library_for(p)
     if lib is not None:
         return _native.window_knn(lib, p, order, valid, k, w, bool(valid.all()))
