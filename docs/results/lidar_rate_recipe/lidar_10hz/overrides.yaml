@@ -1,0 +1,1 @@
+- lidar.rate_hz=10
