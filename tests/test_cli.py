@@ -103,8 +103,34 @@ def test_config_files_equal_the_code_defaults():
     assert load_group("logger/default.yaml") == to_dict(LoggerParams())
     assert load_group("collector/multi_sync.yaml") == yaml.safe_load(yaml.safe_dump(to_dict(CollectorParams())))
     ppo = yaml.safe_load(yaml.safe_dump(to_dict(PPOParams())))
-    ppo.pop("warm_start")  # conf/algo/ppo.yaml leaves the warm start to conf/train.yaml (the recipe)
+    ppo.pop("warm_start")  # conf/algo/ppo.yaml leaves the warm start to conf/recipe/race.yaml (the recipe)
     assert load_group("algo/ppo.yaml") == ppo
+
+
+def test_what_runs_is_the_groups_defaults_with_the_recipe_file_over_them():
+    """uav-train's config is each group's yaml with conf/recipe/race.yaml laid over it, nothing else;
+    recipe=none gives the groups' yaml as they are (plain PPO)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    from uav_torchrl.cli.app import CONFIG_PATH
+    from uav_torchrl.cli.train_schema import register
+
+    register()
+    recipe = load_group("recipe/race.yaml")
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(Path(CONFIG_PATH).resolve()), version_base=None):
+        tuned = OmegaConf.to_container(compose("train"))
+        plain = OmegaConf.to_container(compose("train", overrides=["recipe=none"]))
+    GlobalHydra.instance().clear()
+    for group in ("algo", "collector", "model", "train", "env"):
+        for key, value in recipe[group].items():
+            want = value if not isinstance(value, dict) else {**(plain[group][key] or {}), **value}
+            assert tuned[group][key] == want, f"{group}.{key}"
+        untouched = set(plain[group]) - set(recipe[group])
+        assert {k: tuned[group][k] for k in untouched} == {k: plain[group][k] for k in untouched}, group
+    assert plain["algo"]["lr"] == load_group("algo/ppo.yaml")["lr"] != tuned["algo"]["lr"]
 
 
 def test_every_experiment_preset_composes_into_a_valid_training_config():

@@ -1,15 +1,8 @@
-# uav-train: PPO-PointNet on the gate race, the recipe tuned to race (`make run`).
-# `experiment=quick` for a minutes-long run, `experiment=paper` for the seed paper's hyperparameters;
-# overrides: key=value, -m for sweeps. The recipe (why each choice: README "Training"):
-# - observation: state + the features of the pretrained PointNet after denoise + segmentation, computed
-#   once per frame in the env (transforms=full, model=pointnet, model.encoder.freeze=true);
-# - imitation warm start: DAgger from the baseline planner flown faster (15 m/s, 10 m/s^2), 30k frames,
-#   then 4 critic-only batches, then PPO fine-tuning with a small exploration std (0.05) and a small
-#   step (lr 5e-5, 5 epochs): at racing speed the gates leave +-0.65 m, an std of 0.15 makes the
-#   planner itself hit them, and with std 0.1, lr 3e-4, 10 epochs PPO undid the warm start in 3 batches;
-# - training episodes: the goal's randomisation (start +-0.5 m / +-10 deg, gates +-0.3 m, rival on),
-#   half of them spawned mid-track (env.spawn=mixed), 40 s long; the periodic evaluation flies from the
-#   start with the full 300 s timer.
+# uav-train: PPO-PointNet on the gate race (`make run`).
+# The groups below give each part its generic defaults (`algo/ppo.yaml` is plain PPO); `recipe/race.yaml`
+# is the recipe tuned to race, laid over them: what `uav-train` runs. `recipe=none` runs the groups'
+# defaults alone. `experiment=quick` for a minutes-long run, `experiment=paper` for the seed paper's
+# hyperparameters (both on top of the recipe); overrides: key=value, -m for sweeps.
 defaults:
   - train_schema
   - env: race
@@ -22,39 +15,13 @@ defaults:
   - algo: ppo
   - collector: multi_sync
   - logger: default
+  - recipe: race
   - _self_
   - optional experiment: null
 
 seed: 0
 device: auto
 resume: null
-
-env:
-  spawn: mixed
-  time_limit_s: 40.0
-  start_jitter: {position_m: 0.5, yaw_deg: 10.0}
-  gate_jitter: {position_m: 0.3, yaw_deg: 0.0}
-model:
-  std: {init: 0.05, step: 0.0, every_frames: 100000, floor: 0.05, learned: false}
-algo:
-  lr: 5.0e-5
-  minibatch_size: 512
-  epochs: 5
-  critic_loss: l2
-  warm_start: {frames: 30000, critic_batches: 4}
-collector:
-  total_frames: 98304       # 24 batches: the imitated policy laps at frame 0, PPO tunes its line (README "Training")
-  frames_per_batch: 4096
-  envs_per_worker: 16        # 2 workers x 16 races, each batch stepped in one PyBullet world
-
-train:
-  eval_every_frames: 32768
-  eval_episodes: 10
-  eval_env: {spawn: start, time_limit_s: 300.0}
-  checkpoint_every_frames: 32768
-  plot_every_batches: 5
-  select: best_eval          # best.pt = the checkpoint with the best periodic deterministic evaluation
-  record_every_episodes: 0   # K > 0: every K-th training episode of each env -> <run>/episodes/ep_<n>.mcap
 
 hydra:
   callbacks:
