@@ -224,7 +224,7 @@ def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
     out = tmp_path / "run"
     proc = uav_train(*tiny(out, 256, "algo.warm_start.frames=300", "algo.warm_start.rounds=2",
                            "algo.warm_start.epochs=2", "algo.warm_start.critic_batches=1", "collector.workers=1",
-                           "env.observed_gates=3", "env.state_frame=heading"), cwd=tmp_path)
+                           "env.observed_gates=3", "env.state_frame=heading", "lidar.rate_hz=10"), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     warm = json.loads((out / "warm_start.json").read_text())
     assert [r["flown_by"] for r in warm["rounds"]] == ["teacher", "student"] and warm["rounds"][-1]["frames"] == 300
@@ -239,6 +239,8 @@ def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
                         text=True, timeout=600)
     assert ev.returncode == 0, ev.stderr[-3000:]
     assert "trained with env.observed_gates=3" in ev.stdout and "trained with env.state_frame=heading" in ev.stdout
+    # the LiDAR's rate is a condition of the evaluation: said, and left as asked
+    assert "trained with lidar.rate_hz=10.0; evaluating with lidar.rate_hz=None" in ev.stdout
 
 
 def test_shipped_checkpoint_flies_a_lap_from_a_fresh_clone(tmp_path):

@@ -64,6 +64,10 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
             if asked != trained:
                 print(f"uav-eval: the checkpoint was trained with env.{key}={trained}; evaluating with it (not {asked})")
                 env_config["env"][key] = trained
+        trained_rate = (train_config.get("lidar") or {}).get("rate_hz")
+        if trained_rate != env_config["lidar"].get("rate_hz"):  # a sensor condition: said, not overridden
+            print(f"uav-eval: the checkpoint was trained with lidar.rate_hz={trained_rate}; evaluating with "
+                  f"lidar.rate_hz={env_config['lidar'].get('rate_hz')} (pass lidar.rate_hz={trained_rate} to match)")
         batch = 1 if cfg.record else min(cfg.num_envs, cfg.episodes)  # a recording wraps one env
         env = EnvFactory(env_config, pipeline=policy_pipeline(train_config.get("transforms"), model),
                          num_envs=batch if batch > 1 else None)()
