@@ -128,10 +128,10 @@ def test_bad_inputs_raise_clearly(net, tmp_path):
         score_denoise(pts, mask, model=torch.nn.Linear(3, 3))
     with pytest.raises(ValueError, match="steps"):
         ScoreDenoise(net, steps=-1)
-    with pytest.raises(FileNotFoundError, match="uav-pretrain task=denoise"):
+    with pytest.raises(ValueError, match="not found; train one with `uav-pretrain task=denoise`"):
         ScoreDenoise.from_file(tmp_path / "missing.pt")
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="not a ScoreDenoise weights file"):
+    with pytest.raises(ValueError, match="junk.pt' could not be read"):
         ScoreDenoise.from_file(tmp_path / "junk.pt")
     env = TransformedEnv(RandomCloudEnv(n_points=20), ScoreDenoise(net))  # no points_ds key in the spec
     with pytest.raises(KeyError, match="points_ds"):

@@ -21,6 +21,7 @@ from .noise import LidarNoise, lidar_noise
 from .pointnet import PointNetEncoder, load_pointnet_encoder
 from .segmentation import PointSegmentation, segment_points
 from .voxel import VoxelDownsample, voxel_downsample, voxel_downsample_exportable
+from .weights_file import load_weights, save_weights
 
 __all__ = [
     # transforms
@@ -42,4 +43,7 @@ __all__ = [
     "ransac_ground_mask",
     "segment_points",
     "score_denoise",
+    # the networks' weights files (one format)
+    "save_weights",
+    "load_weights",
 ]

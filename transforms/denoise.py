@@ -25,11 +25,11 @@ from torchrl.data import Composite
 
 from . import _native
 from ._base import CloudTransform, cloud_batch_shape, unbounded_spec
-from ._checks import check_int_at_least, check_non_negative, check_positive
 from ._compact import valid_subset
 from ._inference import DerivedWeights, all_true
 from ._checks import check_cloud, check_int_at_least, check_keys, check_non_negative, check_positive
 from .knn import knn_graph
+from .weights_file import load_weights
 
 __all__ = ["ScoreDenoise", "ScoreDenoiseNet", "score_denoise", "knn_graph", "WEIGHTS_PATH"]
 
@@ -269,9 +269,9 @@ class ScoreDenoise(CloudTransform):
 
     @classmethod
     def from_file(cls, path: str | Path, **kwargs) -> "ScoreDenoise":
-        """A transform with the weights of ``path`` (a file saved by ``save_weights``); kwargs override the
-        stored inference settings (steps, step_size, decay) and set in_keys/out_keys."""
-        model, settings = load_weights(path)
+        """A transform with the weights of ``path`` (a ``score_denoise`` file, ``transforms.save_weights``);
+        kwargs override the stored inference settings (steps, step_size, decay) and set in_keys/out_keys."""
+        model, settings = load_denoiser(path)
         return cls(model, **{**settings, **kwargs})
 
     @classmethod
@@ -302,29 +302,9 @@ class ScoreDenoise(CloudTransform):
 INFERENCE_KEYS = ("steps", "step_size", "decay")
 
 
-def save_weights(model: ScoreDenoiseNet, path: str | Path, settings: dict | None = None, meta: dict | None = None) -> dict:
-    """The payload stored by ``torch.save``: net config, state dict, inference settings, meta (the caller
-    writes it, atomically)."""
-    settings = {k: v for k, v in (settings or {}).items() if k in INFERENCE_KEYS}
-    return {"format": "score_denoise/1", "config": dict(model.config), "state_dict": model.state_dict(),
-            "settings": settings, "meta": dict(meta or {})}
-
-
-def load_weights(path: str | Path) -> tuple[ScoreDenoiseNet, dict]:
-    """``(model, inference settings)`` from a weights file; clear errors for a missing or foreign file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"denoiser weights {str(path)!r} not found; train them with `uav-pretrain task=denoise data=...` "
-            f"and copy the produced denoise.pt there"
-        )
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # a corrupt or foreign file
-        reason = (str(exc).strip().splitlines() or [""])[0]
-        raise ValueError(f"{path}: not a ScoreDenoise weights file ({type(exc).__name__}: {reason})") from None
-    if not isinstance(payload, dict) or payload.get("format") != "score_denoise/1":
-        raise ValueError(f"{path}: not a ScoreDenoise weights file (no 'format': 'score_denoise/1')")
-    model = ScoreDenoiseNet(**payload["config"])
-    model.load_state_dict(payload["state_dict"])
-    return model.eval(), dict(payload.get("settings", {}))
+def load_denoiser(path: str | Path) -> tuple[ScoreDenoiseNet, dict]:
+    """``(model in eval mode, inference settings)`` of a ``score_denoise`` weights file (``weights_file``)."""
+    blob = load_weights(path, "score_denoise")
+    model = ScoreDenoiseNet(**blob["config"])
+    model.load_state_dict(blob["state_dict"])
+    return model.eval(), {k: v for k, v in blob["settings"].items() if k in INFERENCE_KEYS}

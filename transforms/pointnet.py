@@ -17,6 +17,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from ._checks import check_cloud, check_int_at_least
+from .weights_file import load_weights
 
 __all__ = ["PointNetEncoder", "load_pointnet_encoder", "masked_max_pool", "WEIGHTS_DIR"]
 
@@ -183,39 +184,6 @@ def _check_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor
     if tuple(mask.shape) != tuple(points.shape[:-1]):
         raise ValueError(f"mask must have shape {tuple(points.shape[:-1])}, got {tuple(mask.shape)}")
     return mask if mask.dtype == torch.bool else mask != 0
-
-
-def save_weights(module: nn.Module, kind: str, path: str | os.PathLike, meta: dict | None = None) -> Path:
-    """Write ``{"kind", "config", "state_dict", "meta"}`` to ``path`` atomically (temp file + ``os.replace``).
-
-    ``meta`` (plain numbers/strings/lists) records e.g. the preprocessing the net was trained with.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    state = {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
-    torch.save({"kind": kind, "config": module.config(), "state_dict": state, "meta": dict(meta or {})}, tmp)
-    os.replace(tmp, path)
-    return path
-
-
-def load_weights(path: str | os.PathLike, kind: str) -> dict:
-    """Read a weight file written by :func:`save_weights`; clear ``ValueError``s when missing or wrong."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(
-            f"weights file {str(path)!r} not found; train one with `uav-pretrain task=segment` "
-            f"(uav_torchrl.models.segmentation_training.train_segmentation) or pass another path"
-        )
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # noqa: BLE001 - any unreadable file gets the same clear message
-        reason = (str(err).strip().splitlines() or [""])[0]
-        raise ValueError(f"weights file {str(path)!r} could not be read ({type(err).__name__}: {reason})") from None
-    if not isinstance(blob, dict) or blob.get("kind") != kind or "state_dict" not in blob:
-        got = blob.get("kind") if isinstance(blob, dict) else type(blob).__name__
-        raise ValueError(f"weights file {str(path)!r} holds {got!r}, expected a {kind!r} file")
-    return blob
 
 
 def load_pointnet_encoder(path: str | os.PathLike | None = None) -> PointNetEncoder:

@@ -14,7 +14,8 @@ from torchrl.data import Categorical, Composite, Unbounded
 
 from ._base import CloudTransform, cloud_batch_shape, mask_spec
 from ._checks import check_cloud, check_keys
-from .pointnet import WEIGHTS_DIR, load_weights
+from .pointnet import WEIGHTS_DIR
+from .weights_file import load_weights
 from .segnet import PointSegNet
 
 __all__ = ["PointSegmentation", "segment_points", "load_segmentation_model", "CLASSES"]

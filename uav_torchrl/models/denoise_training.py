@@ -12,18 +12,18 @@ best setting is stored with the weights.
 
 from __future__ import annotations
 
-import io
 import math
 import time
 from pathlib import Path
 
 import torch
 from tqdm import tqdm
+from transforms import save_weights
+from transforms.denoise import INFERENCE_KEYS, ScoreDenoiseNet
 
 from ..bench.denoise_quality import MIN_POINTS, chamfer, downsampled_pairs
 from ..data import load_scans
-from ..logging.files import atomic_write_bytes, atomic_write_json
-from transforms.denoise import ScoreDenoiseNet, save_weights
+from ..logging.files import atomic_write_json
 
 DEFAULTS = {
     "iterations": 1500,
@@ -137,11 +137,8 @@ def train_denoise(data_dir: Path, out_dir: Path, params: dict, seed: int) -> dic
         "data": str(data_dir),
         "parameters": sum(p.numel() for p in net.parameters()),
     })
-    buf = io.BytesIO()
-    torch.save(save_weights(net, out_dir / "denoise.pt", settings, {"seed": seed, "data": str(data_dir),
-                                                                   "chamfer": metrics}), buf)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(out_dir / "denoise.pt", buf.getvalue())
+    save_weights(net, "score_denoise", out_dir / "denoise.pt", {"seed": seed, "data": str(data_dir), "chamfer": metrics},
+                 settings={k: v for k, v in settings.items() if k in INFERENCE_KEYS})
     atomic_write_json(out_dir / "denoise_metrics.json", metrics)
     metrics["files"] = [str(out_dir / "denoise.pt")]
     return metrics

@@ -34,7 +34,8 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from transforms import ransac_ground_mask, voxel_downsample
-from transforms.pointnet import ENCODER_FILE, PointNetEncoder, save_weights
+from transforms import save_weights
+from transforms.pointnet import ENCODER_FILE, PointNetEncoder
 from transforms.segnet import PointSegNet
 from transforms._checks import check_int_at_least
 from transforms.segmentation import CLASSES, SEGMENT_FILE, load_segmentation_model
