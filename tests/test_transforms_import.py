@@ -93,3 +93,23 @@ def test_transforms_pickle_for_worker_processes():
     a, b = chain(td()), copy(td())
     for key in [("lidar", "points"), ("lidar", "mask_ng"), ("lidar", "points_ds")]:
         assert torch.equal(a[key], b[key])
+
+
+def test_the_app_uses_the_transforms_public_api_only():
+    """uav_torchrl imports from transforms only names in ``transforms.__all__`` (and the documented
+    helper modules ``transforms.bench`` and ``transforms.testing``), never a private module."""
+    app = Path(__file__).resolve().parents[1] / "uav_torchrl"
+    public, helpers = set(transforms.__all__), {"transforms.bench", "transforms.testing"}
+    bad = []
+    for path in sorted(app.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module.split(".")[0] == "transforms":
+                if node.module in helpers:
+                    continue
+                names = [a.name for a in node.names]
+                if node.module != "transforms" or not set(names) <= public:
+                    bad.append(f"{path.relative_to(app)}: from {node.module} import {', '.join(names)}")
+            elif isinstance(node, ast.Import):
+                bad += [f"{path.relative_to(app)}: import {a.name}" for a in node.names
+                        if a.name.startswith("transforms.") and a.name not in helpers]
+    assert bad == [], "\n".join(bad)

@@ -13,13 +13,20 @@ To add a transform: give it its own module (subclass ``transforms._base.CloudTra
 reset handling for free), import it here and list its names in ``__all__``.
 """
 
+from ._native import NativeLibrary
+from ._native import status as kernels_status
+from ._native import switched_off as kernels_switched_off
+from .denoise import WEIGHTS_PATH as DENOISE_WEIGHTS
 from .denoise import ScoreDenoise, ScoreDenoiseNet, score_denoise
 from .features import PointNetFeatures
 from .ground import GroundRemoval, ransac_ground_mask
 from .new_scans import NewScansOnly
 from .noise import LidarNoise, lidar_noise
-from .pointnet import PointNetEncoder, load_pointnet_encoder
-from .segmentation import PointSegmentation, segment_points
+from .knn import knn_graph
+from .pointnet import ENCODER_FILE, WEIGHTS_DIR, PointNetEncoder, load_pointnet_encoder, masked_max_pool
+from .segmentation import CLASSES as SEGMENT_CLASSES
+from .segmentation import SEGMENT_FILE, PointSegmentation, load_segmentation_model, segment_points
+from .segnet import PointSegNet
 from .voxel import VoxelDownsample, voxel_downsample, voxel_downsample_exportable
 from .weights_file import load_weights, save_weights
 
@@ -43,7 +50,20 @@ __all__ = [
     "ransac_ground_mask",
     "segment_points",
     "score_denoise",
-    # the networks' weights files (one format)
+    "knn_graph",
+    "masked_max_pool",
+    # the networks' weights files (one format) and the shipped ones
     "save_weights",
     "load_weights",
+    "load_segmentation_model",
+    "PointSegNet",
+    "SEGMENT_CLASSES",
+    "WEIGHTS_DIR",
+    "DENOISE_WEIGHTS",
+    "ENCODER_FILE",
+    "SEGMENT_FILE",
+    # the compiled loops (built on first use; the numpy/torch paths give the same results without them)
+    "NativeLibrary",
+    "kernels_status",
+    "kernels_switched_off",
 ]

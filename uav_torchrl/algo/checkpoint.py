@@ -29,7 +29,7 @@ def shipped_weights_digests(names=None) -> dict[str, str]:
     A chain or encoder built with ``pretrained`` reads those files, so a checkpoint records what they
     held at training time: retrained weights would silently give the policy other features.
     """
-    from transforms.pointnet import WEIGHTS_DIR
+    from transforms import WEIGHTS_DIR
 
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()[:16] for p in sorted(WEIGHTS_DIR.glob("*.pt"))
             if names is None or p.name in names}

@@ -16,7 +16,7 @@ import time
 import torch
 from tensordict import TensorDict
 
-from transforms import _native
+from transforms import kernels_status, kernels_switched_off
 
 from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
@@ -63,7 +63,7 @@ def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int =
     """Rows ``{name, median, unit, notes}``: each stage's and the whole chain's median ms per scan.
 
     ``chain`` is a ``transforms`` config list (``conf/transforms/*.yaml``). The stages run as a user gets
-    them: with the compiled kernels where they load (``transforms._native``). With ``compare_kernels``
+    them: with the compiled kernels where they load (``transforms.kernels_status()``). With ``compare_kernels``
     and the kernels loaded, every scan also runs the chain with them switched off, right after, and a last
     row gives that total and the ratio (the two measured side by side on the same scans).
     """
@@ -71,7 +71,7 @@ def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int =
         return []
     stages = build_pipeline(chain)
     data = record_frames(env_cfg, frames + warmup, seed)
-    with_kernels = _native.library() is not None
+    with_kernels = kernels_status() == "loaded"
     compare = with_kernels and compare_kernels
     per_stage, totals, process_totals, off_totals = [[] for _ in stages], [], [], []
     threads = torch.get_num_threads()
@@ -80,7 +80,7 @@ def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int =
         for i, frame in enumerate(data):
             times, process = _time_chain(stages, frame)
             if compare:
-                with _native.switched_off():
+                with kernels_switched_off():
                     off_times, _ = _time_chain(stages, frame)
             if i < warmup:
                 continue
@@ -92,7 +92,7 @@ def bench_chain(env_cfg: dict, chain: list[dict], frames: int = 200, seed: int =
                 off_totals.append(sum(off_times))
     finally:
         torch.set_num_threads(threads)
-    kernels = "compiled kernels" if with_kernels else f"no compiled kernels: {_native.status()}"
+    kernels = "compiled kernels" if with_kernels else f"no compiled kernels: {kernels_status()}"
     rows = [{"name": f"chain stage {k + 1}: {entry['name']}", "median": statistics.median(per_stage[k]), "unit": "ms",
              "notes": f"per scan, thread CPU, {kernels}"} for k, entry in enumerate(chain)]
     names = " -> ".join(e["name"] for e in chain)

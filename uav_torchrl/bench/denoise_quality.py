@@ -19,8 +19,7 @@ from typing import Callable
 
 import torch
 
-from transforms import voxel_downsample
-from transforms.denoise import ScoreDenoise, knn_graph, score_denoise
+from transforms import ScoreDenoise, knn_graph, score_denoise, voxel_downsample
 
 VOXEL, MAX_POINTS = 0.15, 512
 MIN_POINTS = 32  # scans with fewer valid points are left out of the table

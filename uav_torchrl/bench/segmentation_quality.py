@@ -10,8 +10,7 @@ from typing import Callable
 
 import torch
 
-from transforms import ransac_ground_mask, segment_points
-from transforms.segmentation import CLASSES, load_segmentation_model
+from transforms import SEGMENT_CLASSES, load_segmentation_model, ransac_ground_mask, segment_points
 
 from ..models.segmentation_training import (
     _load,
@@ -64,7 +63,7 @@ def segmentation_table(data_dir, weights=None, split: str = "val", max_scans: in
     finally:
         torch.set_num_threads(old)
     common = {"scans": len(pts), "points_per_scan": m, "voxel_size": vs, "split": split}
-    seg_row = {"name": "PointSegmentation", **{f"{c}_iou": v for c, v in zip(CLASSES, ious)},
+    seg_row = {"name": "PointSegmentation", **{f"{c}_iou": v for c, v in zip(SEGMENT_CLASSES, ious)},
                "object_iou": obj[1], "ms_per_scan": seg_ms, **common}
     gr_row = {"name": "GroundRemoval", "background_iou": gr["background_iou"], "gate_iou": None,
               "drone_iou": None, "object_iou": gr["object_iou"], "ms_per_scan": gr_ms, **common}

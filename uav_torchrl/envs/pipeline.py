@@ -7,12 +7,10 @@
 from __future__ import annotations
 
 import transforms as T
-from transforms.denoise import WEIGHTS_PATH
-from transforms.pointnet import ENCODER_FILE
-from transforms.segmentation import SEGMENT_FILE
+from transforms import DENOISE_WEIGHTS, ENCODER_FILE, SEGMENT_FILE
 
 AVAILABLE = ("LidarNoise", "VoxelDownsample", "GroundRemoval", "ScoreDenoise", "PointSegmentation", "PointNetFeatures")
-SHIPPED_FILES = {"ScoreDenoise": WEIGHTS_PATH.name, "PointSegmentation": SEGMENT_FILE, "PointNetFeatures": ENCODER_FILE}
+SHIPPED_FILES = {"ScoreDenoise": DENOISE_WEIGHTS.name, "PointSegmentation": SEGMENT_FILE, "PointNetFeatures": ENCODER_FILE}
 
 
 def shipped_weights_read(spec: list[dict]) -> set[str]:

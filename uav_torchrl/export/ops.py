@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import torch
 
-from transforms.pointnet import PointNetEncoder, masked_max_pool
-from transforms.segnet import PointSegNet
+from transforms import PointNetEncoder, PointSegNet, masked_max_pool
 
 def segment_fixed(model: PointSegNet, points: torch.Tensor, mask: torch.Tensor, keep_lookup: torch.Tensor,
                   with_features: bool, compact: bool = True):

@@ -18,8 +18,7 @@ from pathlib import Path
 
 import torch
 from tqdm import tqdm
-from transforms import save_weights
-from transforms.denoise import INFERENCE_KEYS, ScoreDenoiseNet
+from transforms import ScoreDenoiseNet, save_weights
 
 from ..bench.denoise_quality import MIN_POINTS, chamfer, downsampled_pairs
 from ..data import load_scans
@@ -138,7 +137,7 @@ def train_denoise(data_dir: Path, out_dir: Path, params: dict, seed: int) -> dic
         "parameters": sum(p.numel() for p in net.parameters()),
     })
     save_weights(net, "score_denoise", out_dir / "denoise.pt", {"seed": seed, "data": str(data_dir), "chamfer": metrics},
-                 settings={k: v for k, v in settings.items() if k in INFERENCE_KEYS})
+                 settings=settings)
     atomic_write_json(out_dir / "denoise_metrics.json", metrics)
     metrics["files"] = [str(out_dir / "denoise.pt")]
     return metrics

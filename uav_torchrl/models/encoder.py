@@ -17,7 +17,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from transforms.pointnet import ENCODER_FILE, PointNetEncoder, load_pointnet_encoder, masked_max_pool
+from transforms import ENCODER_FILE, PointNetEncoder, load_pointnet_encoder, masked_max_pool
 
 __all__ = ["EncoderParams", "FEATURES_KEY", "build_encoder", "policy_pipeline", "encoder_modules", "trains_encoder"]
 

@@ -33,12 +33,8 @@ import torch
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from transforms import ransac_ground_mask, voxel_downsample
-from transforms import save_weights
-from transforms.pointnet import ENCODER_FILE, PointNetEncoder
-from transforms.segnet import PointSegNet
-from transforms._checks import check_int_at_least
-from transforms.segmentation import CLASSES, SEGMENT_FILE, load_segmentation_model
+from transforms import (ENCODER_FILE, SEGMENT_CLASSES, SEGMENT_FILE, PointNetEncoder, PointSegNet, load_segmentation_model,
+                        ransac_ground_mask, save_weights, voxel_downsample)
 
 __all__ = ["DEFAULTS", "train_segmentation", "prepare_split", "confusion", "iou_from_confusion", "ground_removal_iou"]
 
@@ -67,6 +63,7 @@ DEFAULTS = {
     "screen_pos_weight": 10.0,  # BCE weight of gate/drone points in the screen's loss
     "freeze_encoder": False,  # keep the PointNet encoder fixed: pointnet_encoder.pt stays the same file
 }
+CLASSES = SEGMENT_CLASSES
 NUM_CLASSES = len(CLASSES)
 
 
@@ -263,7 +260,9 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
     m, vs = int(p["num_points"]), float(p["voxel_size"])
-    repeat = check_int_at_least("drone_repeat", p["drone_repeat"], 1)
+    repeat = p["drone_repeat"]
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+        raise ValueError(f"drone_repeat must be an integer >= 1, got {repeat!r}")
     model = _initial_model(p)  # before the data: a bad init file or extra dataset fails at once
     from ..data.scans import read_meta
 

@@ -3,7 +3,7 @@
 At 240 Hz the controller and motors run 12 times per control step for every drone. As numpy operations on
 arrays of a few drones they cost ~150 small operations at ~1-6 us each, more than the old per-drone
 Python floats; one C call costs a few microseconds for any number of drones. Built and cached like the
-transforms' kernels (``transforms._native.NativeLibrary``: ``cc`` on first use, ``UAV_TORCHRL_NATIVE=0``
+transforms' kernels (``transforms.NativeLibrary``: ``cc`` on first use, ``UAV_TORCHRL_NATIVE=0``
 or a failed build falls back to the numpy path of ``CascadedController.compute`` and ``Rotors.wrench``,
 which the tests compare it with).
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from transforms._native import NativeLibrary
+from transforms import NativeLibrary
 
 from .controller import CascadedController
 from .quadrotor import GRAVITY, Rotors
