@@ -16,7 +16,7 @@ from uav_torchrl.envs.config import ActionParams, EnvParams, JitterParams
 from uav_torchrl.envs.gate_race import GateRaceEnv
 from uav_torchrl.envs.reward import RewardParams
 from uav_torchrl.envs.torchrl_env import EnvFactory, make_torchrl_env
-from uav_torchrl.logging.run_lock import RunLock
+from uav_torchrl.files.run_lock import RunLock
 from uav_torchrl.models.encoder import EncoderParams
 from uav_torchrl.models.policy import ModelParams, StdSchedule
 from uav_torchrl.sim.controller import ControllerGains

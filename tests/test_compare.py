@@ -5,7 +5,7 @@ import json
 import pytest
 
 from uav_torchrl.cli.compare import main, parse_arm
-from uav_torchrl.logging.metrics import MetricsLogger
+from uav_torchrl.algo.metrics import MetricsLogger
 
 
 def _run(path, evals, imitation=None):

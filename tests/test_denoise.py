@@ -161,7 +161,7 @@ def _sim_scans(n=12, seed=5):
 
 
 def test_shipped_weights_reduce_chamfer_on_fresh_scans():
-    from uav_torchrl.bench.denoise_quality import chamfer, downsampled_pairs
+    from uav_torchrl.models.denoise_metrics import chamfer, downsampled_pairs
 
     assert WEIGHTS_PATH.is_file() and WEIGHTS_PATH.stat().st_size < 1_000_000
     dn = ScoreDenoise.pretrained()

@@ -17,7 +17,7 @@ import pytest
 
 from uav_torchrl.algo.checkpoint import load_checkpoint
 from uav_torchrl.algo.guard import Stop
-from uav_torchrl.logging.run_lock import RunFolderInUse, RunLock
+from uav_torchrl.files.run_lock import RunFolderInUse, RunLock
 
 from .fault_injection import group_alive, status
 from .test_train import tiny, uav_train
@@ -169,7 +169,7 @@ def test_two_runs_on_one_folder_are_refused_and_a_killed_runs_lock_does_not_bloc
         RunLock(tmp_path / "run")
     a.release()
     RunLock(tmp_path / "run").release()
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from uav_torchrl.logging.run_lock import RunLock; "
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from uav_torchrl.files.run_lock import RunLock; "
                                f"lock = RunLock({str(tmp_path / 'other')!r}); print('locked', flush=True); time.sleep(60)"],
                               stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "locked"

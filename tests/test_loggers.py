@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from uav_torchrl.logging.metrics import MetricsLogger, experiment_loggers
+from uav_torchrl.algo.metrics import MetricsLogger, experiment_loggers
 
 ROWS = [{"train/return": 1.5 * i, "eval/completion_rate": math.nan if i == 1 else 0.25 * i} for i in range(3)]
 CONFIG = {"algo": {"lr": 3e-4, "epochs": 8}, "model": {"hidden": [256, 256]}, "track": None}

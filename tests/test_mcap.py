@@ -14,7 +14,7 @@ import pytest
 from mcap.reader import make_reader
 
 from uav_torchrl.envs.config import CONF_DIR
-from uav_torchrl.logging import EpisodeRecorder, TruncatedEpisodeError, read_episode
+from uav_torchrl.recording import EpisodeRecorder, TruncatedEpisodeError, read_episode
 from uav_torchrl.sim.track import load_track
 
 TRACK = load_track(CONF_DIR / "track" / "soccer_easy.yaml")
@@ -127,7 +127,7 @@ def test_truncated_file_clear_error_and_partial_recovery(tmp_path):
 RECORDING_SCRIPT = """
 import signal, sys, time
 import numpy as np
-from uav_torchrl.logging.mcap_writer import EpisodeRecorder
+from uav_torchrl.recording.mcap_writer import EpisodeRecorder
 # a test run started in the background (`make test &` from a script) hands its children SIGINT ignored:
 # give this process Python's own handlers, as a terminal would
 signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -194,7 +194,7 @@ def test_torchrl_rollout_records_the_transform_clouds(tmp_path):
     from uav_torchrl.cli import app  # noqa: F401  (registers the schemas)
     from uav_torchrl.cli.schema import EvalConfig, validate
     from uav_torchrl.envs.torchrl_env import EnvFactory
-    from uav_torchrl.logging.episode_record import record_rollout
+    from uav_torchrl.recording.episode_record import record_rollout
     from uav_torchrl.params import to_dict
 
     with initialize_config_dir(str(CONF_DIR), version_base=None):

@@ -81,7 +81,7 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path):
     assert summary["episodes"] == 2 and summary["checkpoint"].endswith("final.pt")
     assert {"completion_rate", "gates_passed_mean", "collision_rate", "lap_time_median_s"} <= set(summary)
     assert (ev_dir / "topdown.png").is_file()
-    from uav_torchrl.logging import read_episode
+    from uav_torchrl.recording import read_episode
 
     steps = read_episode(ev_dir / "episodes" / "ep_0.mcap")["/rl/step"]
     assert len(steps["value"]) == summary["per_episode"][0]["steps"]  # the critic's value of every step
@@ -184,7 +184,7 @@ def test_ray_collector_against_a_local_ray_instance(tmp_path):
 
 
 def test_training_records_every_kth_episode_to_mcap(tmp_path):
-    from uav_torchrl.logging import read_episode
+    from uav_torchrl.recording import read_episode
 
     out = tmp_path / "run"
     proc = uav_train(*tiny(out, 512, "env.time_limit_s=2", "train.record_every_episodes=2", "collector.envs_per_worker=1"),

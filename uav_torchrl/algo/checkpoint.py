@@ -18,7 +18,7 @@ from typing import Any
 
 import torch
 
-from ..logging.files import atomic_write_bytes
+from ..files.atomic import atomic_write_bytes
 
 FORMAT = "uav-torchrl-ppo-v1"
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import torch
 
-from ..logging.files import atomic_write_json
+from ..files.atomic import atomic_write_json
 
 PHASES = ("start", "warm_start", "collect", "update", "evaluate", "checkpoint", "done")
 

@@ -175,7 +175,7 @@ def save_demonstrations(path: Path, rounds: list[dict], data: TensorDict) -> Pat
     """The finished DAgger rounds and their frames, atomically (tensors and plain values only)."""
     import io
 
-    from ..logging.files import atomic_write_bytes
+    from ..files.atomic import atomic_write_bytes
 
     buf = io.BytesIO()
     torch.save({"format": DEMOS_FORMAT, "rounds": rounds, "data": data.to_dict()}, buf)

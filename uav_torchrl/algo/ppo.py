@@ -20,8 +20,8 @@ from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
 from ..envs.torchrl_env import EnvFactory
-from ..logging.files import atomic_write_json
-from ..logging.metrics import MetricsLogger, experiment_loggers, plot_curves
+from ..files.atomic import atomic_write_json
+from .metrics import MetricsLogger, experiment_loggers, plot_curves
 from ..models.encoder import policy_pipeline, trains_encoder, weights_read
 from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict

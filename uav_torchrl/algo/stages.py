@@ -73,7 +73,7 @@ def _copy(src: Path, dst: Path) -> None:
 
 def train_in_stages(cfg, out_dir: Path, train) -> dict:
     """``train(cfg, out_dir)`` (``algo.ppo.train``) stage by stage; returns the last stage's summary and ``stage``."""
-    from ..logging.files import atomic_write_json
+    from ..files.atomic import atomic_write_json
 
     out_dir = Path(out_dir)
     resume = cfg.resume

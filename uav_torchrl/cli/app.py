@@ -13,7 +13,7 @@ from omegaconf import DictConfig
 
 from ..algo.guard import TrainingDiverged, WorkerFailure
 from ..envs.config import CONF_DIR
-from ..logging.run_lock import RunFolderInUse, RunLock
+from ..files.run_lock import RunFolderInUse, RunLock
 from ..sim.track import TrackError
 from . import schema
 

@@ -19,7 +19,7 @@ from omegaconf import DictConfig
 
 from ..bench.env_speed import bench_env
 from ..envs.torchrl_env import env_sections
-from ..logging.files import atomic_write_json
+from ..files.atomic import atomic_write_json
 from ..sim.lidar import LidarParams
 from ..params import to_dict
 from .app import CONFIG_PATH, clean_errors, run_dir

@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..logging.compare import load_arm, plot_comparison, results_table, seeds_table
+from ..analysis.compare import load_arm, plot_comparison, results_table, seeds_table
 
 
 def parse_arm(text: str) -> tuple[str, str, str | None]:

@@ -3,7 +3,7 @@
     uav-eval checkpoint=baseline episodes=5 track=soccer_medium
 
 ``record=true`` also writes every episode as ``<run>/episodes/ep_<n>.mcap`` (Foxglove schemas; see
-``uav_torchrl/logging/mcap_writer.py`` and ``uav-replay``).
+``uav_torchrl/recording/mcap_writer.py`` and ``uav-replay``).
 
 ``checkpoint=PATH`` loads a ``uav-train`` checkpoint and flies its deterministic policy (with the point-cloud
 transforms it was trained with) against the rival; the baseline lap time is the rival's in the same
@@ -33,10 +33,10 @@ from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
 from ..envs.observation import LAYOUT_PARAMS
 from ..envs.torchrl_env import EnvFactory
-from ..logging.episode_record import episode_summary, git_commit, record_gym_step, record_rollout
-from ..logging.files import atomic_write_json
-from ..logging.mcap_writer import EpisodeRecorder
-from ..logging.plots import plot_topdown
+from ..recording.episode_record import episode_summary, git_commit, record_gym_step, record_rollout
+from ..files.atomic import atomic_write_json
+from ..recording.mcap_writer import EpisodeRecorder
+from ..analysis.plots import plot_topdown
 from ..models.encoder import policy_pipeline
 from ..models.policy import ModelParams
 from ..params import build, to_dict

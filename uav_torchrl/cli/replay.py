@@ -18,8 +18,8 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from ..logging.mcap_reader import read_episode
-from ..logging.plots import plot_topdown
+from ..recording.mcap_reader import read_episode
+from ..analysis.plots import plot_topdown
 from ..sim.track import track_from_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .replay_schema import ReplayConfig, register

@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 
 from ..algo.ppo import train
 from ..algo.stages import train_in_stages
-from ..logging.files import atomic_write_json
+from ..files.atomic import atomic_write_json
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import validate
 from .train_schema import TrainConfig, register

@@ -38,7 +38,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from ..logging.files import atomic_write_json
+from ..files.atomic import atomic_write_json
 
 FORMAT_VERSION = 1
 SPLITS = ("train", "val")

@@ -120,7 +120,7 @@ class EnvFactory:
         self.record = record  # (folder, every K-th episode) for MCAP recordings, or None
 
     def _wrap(self, env):
-        from ..logging.record_wrapper import RecordEpisodes
+        from ..recording.record_wrapper import RecordEpisodes
 
         folder, every = self.record
         return RecordEpisodes(env, folder, every, metadata={"config": self.cfg})

@@ -19,8 +19,8 @@ from typing import Callable
 import torch
 
 from ..algo.checkpoint import load_checked, policy_from_state
-from ..logging.episode_record import git_commit
-from ..logging.files import atomic_write_json
+from ..recording.episode_record import git_commit
+from ..files.atomic import atomic_write_json
 from .contract import build_contract
 from .program import PolicyProgram, example_inputs, policy_program
 from .run_policy import largest_difference, load_program

@@ -20,9 +20,9 @@ import torch
 from tqdm import tqdm
 from transforms import ScoreDenoiseNet, save_weights
 
-from ..bench.denoise_quality import MIN_POINTS, chamfer, downsampled_pairs
+from .denoise_metrics import MIN_POINTS, chamfer, downsampled_pairs
 from ..data import load_scans
-from ..logging.files import atomic_write_json
+from ..files.atomic import atomic_write_json
 
 DEFAULTS = {
     "iterations": 1500,

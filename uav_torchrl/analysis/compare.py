@@ -19,7 +19,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .plots import save_figure  # noqa: E402
+from ..files.figures import save_figure  # noqa: E402
 
 __all__ = ["Arm", "load_arm", "plot_comparison", "results_table", "seeds_table"]
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Sequence
 
@@ -13,15 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..sim.track import Track  # noqa: E402
-from .files import atomic_write_bytes  # noqa: E402
-
-
-def save_figure(fig, out: str | Path) -> Path:
-    """Write a matplotlib figure as a PNG, atomically (a crash keeps the old picture), and close it."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    return atomic_write_bytes(out, buf.getvalue())
+from ..files.figures import save_figure  # noqa: E402
 
 
 def plot_topdown(

@@ -14,8 +14,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .files import atomic_write_bytes  # noqa: E402
-from .plots import save_figure  # noqa: E402
+from ..files.atomic import atomic_write_bytes  # noqa: E402
+from ..files.figures import save_figure  # noqa: E402
 
 
 def flat_params(config: dict, prefix: str = "") -> dict[str, Any]:
