@@ -45,7 +45,7 @@ def _states(env) -> tuple[Any, Any]:
 
 
 def record_gym_step(rec: EpisodeRecorder, env, info: dict, value: float | None = None) -> None:
-    """Log one ``GateRaceEnv`` step: poses from ``env.world``, the scan from ``info["obs"]`` (hits only)."""
+    """Log one ``GateRaceEnv`` step: poses from ``env.agent_state()``/``rival_state()``, the scan from ``info["obs"]`` (hits only)."""
     quat, rival_quat = _states(env.unwrapped)
     clouds = {}
     obs = info.get("obs")
