@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from uav_torchrl.algo.checkpoint import load_checkpoint
-from uav_torchrl.algo.guard import Stop
+from uav_torchrl.signals import Stop
 from uav_torchrl.files.run_lock import RunFolderInUse, RunLock
 
 from .fault_injection import group_alive, status
@@ -60,7 +60,8 @@ def test_a_signal_in_the_warm_start_exits_cleanly_and_resume_keeps_the_finished_
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err[-2000:]
     assert "during the warm start after 1 of 3 rounds" in err and "continues from round 1" in err
-    assert status(run).get("phase") == "done" and not group_alive(proc.pid)
+    assert status(run).get("phase") == "done"
+    wait_for(lambda: not group_alive(proc.pid), 10, "the warm-start workers to exit")  # they die with the run
     state = load_checkpoint(run / "checkpoints" / "last.pt")
     assert state["extra"]["warm_start_rounds"] == 1 and state["frames"] == 0
     resumed = uav_train(*tiny(run, 512, *WARM), f"resume={run / 'checkpoints' / 'last.pt'}", cwd=tmp_path)

@@ -7,7 +7,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1] / "uav_torchrl"
 # bottom to top; a layer may import every layer to its left
 LAYERS = [
-    {"params", "workers", "files"},  # plain values, worker processes, crash-safe files
+    {"params", "workers", "signals", "files"},  # plain values, worker processes, signal handlers, crash-safe files
     {"sim"},  # PyBullet physics, tracks, LiDAR, the rival
     {"recording"},  # MCAP episodes, fed by the env's API (it never imports the envs)
     {"envs"},  # Gymnasium and TorchRL envs, batches, the transform chains

@@ -1,11 +1,7 @@
-"""What keeps a training run safe to stop, kill or break: signals, a worker watchdog, finite updates, its status.
+"""What keeps a training run safe to kill or break: a worker watchdog, finite updates, its status.
 
-- ``Stop``: owns SIGINT and SIGTERM for the run. Both handlers are set explicitly, so SIGINT works even
-  where the shell started the process with it ignored (background jobs of a non-interactive shell).
-  ``urgent=True`` (the warm start, whose rounds last minutes): a signal raises ``KeyboardInterrupt`` at
-  once; otherwise (the PPO loop) SIGTERM only sets ``requested``, checked between batches, and SIGINT
-  still raises. ``with stop.held():`` defers that raise to the end of the block, so what a block writes
-  and the bookkeeping that names it (the warm start's finished rounds) happen together or not at all.
+- the run's answer to SIGINT and SIGTERM is a ``Stop`` of ``uav_torchrl.signals``, the one owner of
+  the process's signal handlers (it also closes open recordings first);
 - ``Watchdog``: a thread that interrupts the main thread when a wait for the workers' data lasts more
   than ``timeout_s`` or a worker process died; ``failure`` then says which, for the error message.
 - ``check_finite``: a non-finite loss or gradient norm raises ``TrainingDiverged`` before the optimiser
@@ -17,10 +13,8 @@
 from __future__ import annotations
 
 import _thread
-import contextlib
 import math
 import os
-import signal
 import threading
 import time
 from pathlib import Path
@@ -38,42 +32,6 @@ class TrainingDiverged(RuntimeError):
 
 class WorkerFailure(RuntimeError):
     """A worker process died or stopped sending data within the timeout."""
-
-
-class Stop:
-    """SIGINT / SIGTERM for the run; ``restore()`` gives the previous handlers back."""
-
-    def __init__(self, urgent: bool = False):
-        self.requested = False
-        self.signal_name = ""
-        self.urgent = urgent
-        self._holding = False
-        self._pending = False  # a raise deferred by held()
-        self._old = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
-
-    def _handler(self, signum, frame):
-        self.requested, self.signal_name = True, signal.Signals(signum).name
-        if self.urgent or signum == signal.SIGINT:
-            if self._holding:
-                self._pending = True
-            else:
-                raise KeyboardInterrupt(self.signal_name)
-
-    @contextlib.contextmanager
-    def held(self):
-        """A block that a signal does not cut: its ``KeyboardInterrupt`` is raised when the block ends."""
-        self._holding, self._pending = True, False
-        try:
-            yield
-        finally:
-            self._holding = False
-        if self._pending:
-            self._pending = False
-            raise KeyboardInterrupt(self.signal_name)
-
-    def restore(self) -> None:
-        for s, old in self._old.items():
-            signal.signal(s, old if old is not None else signal.SIG_DFL)
 
 
 class Watchdog:

@@ -28,7 +28,8 @@ from ..params import to_dict
 from .checkpoint import load_checkpoint, save_checkpoint, shipped_weights_digests
 from .collectors import make_collector
 from ..workers import kill_processes
-from .guard import RunStatus, Stop, TrainingDiverged, Watchdog, WorkerFailure, check_finite
+from ..signals import Stop
+from .guard import RunStatus, TrainingDiverged, Watchdog, WorkerFailure, check_finite
 from .imitation import dagger, load_demonstrations, save_demonstrations
 from .rollout_stats import episode_stats, eval_score, evaluate_policy
 

@@ -42,7 +42,7 @@ from foxglove import messages as fm
 from foxglove.channels import FrameTransformChannel, PointCloudChannel, PoseInFrameChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
-from .signals import close_on_signals, release_signals
+from ..signals import close_on_signals, release_signals
 
 CLOUD_TOPICS = ("raw", "downsampled", "denoised", "segmented")
 GATE_COLOUR = (0.83, 0.33, 0.0, 0.9)
