@@ -8,15 +8,16 @@ from uav_torchrl.cli.compare import main, parse_arm
 from uav_torchrl.algo.metrics import MetricsLogger
 
 
-def _run(path, evals, imitation=None):
-    """A run folder as uav-train writes it: a training row every batch, an evaluation row now and then."""
+def _run(path, evals, imitation=None, legacy=False):
+    """A run folder as uav-train writes it: a training row every batch, an evaluation row now and then
+    (``legacy``: with the evaluation's column names of runs made before they were eval.json's)."""
     log = MetricsLogger(path)
+    gates_key, lap_key = ("eval/gates", "eval/lap_time_s") if legacy else ("eval/gates_passed_mean", "eval/lap_time_median_s")
     for frames, ev in evals:
         log.log(frames, {"train/gates": 5.0})
         if ev is not None:
             completion, gates, lap = ev
-            log.log(frames, {"eval/completion_rate": completion, "eval/gates": gates, "eval/lap_time_s": lap,
-                             "train/gates": 5.0})
+            log.log(frames, {"eval/completion_rate": completion, gates_key: gates, lap_key: lap, "train/gates": 5.0})
     if imitation is not None:
         (path / "warm_start.json").write_text(json.dumps({"rounds": [{"frames": imitation // 2},
                                                                      {"frames": imitation}]}))
@@ -25,7 +26,7 @@ def _run(path, evals, imitation=None):
 
 def test_compare_shifts_imitated_runs_by_their_frames_and_tables_the_evaluation(tmp_path, capsys):
     a = _run(tmp_path / "a", [(0, (1.0, 12.0, 11.0)), (4096, None), (8192, (1.0, 12.0, 10.0))], imitation=30000)
-    b = _run(tmp_path / "b", [(0, (0.0, 0.0, float("nan"))), (8192, (0.5, 7.0, 14.0))])
+    b = _run(tmp_path / "b", [(0, (0.0, 0.0, float("nan"))), (8192, (0.5, 7.0, 14.0))], legacy=True)  # an older run
     (tmp_path / "eval").mkdir()
     (tmp_path / "eval" / "eval.json").write_text(json.dumps({
         "episodes": 20, "completion_rate": 0.95, "collisions_by_cause": {"gate": 1, "drone": 0, "ground": 0},
@@ -79,3 +80,12 @@ def test_runs_under_one_label_are_seeds_of_one_arm(tmp_path, capsys):
     seeds = {line.split("|")[1].strip(): line for line in (tmp_path / "t.md").read_text().split("\n\n")[1].splitlines()[2:]}
     assert "| mlp | 3 | 100% / 90% / 100% | 97% | 3% | 0% | 10.00 / 11.00 / 10.50 | 0.62x / 0.69x / 0.66x | 0.66x |" in seeds["mlp"]
     assert "| other | 1 | - | - |" in seeds["other"]
+
+
+def test_a_resumed_older_run_keeps_its_rows_under_the_evaluations_current_names(tmp_path):
+    old = _run(tmp_path / "old", [(0, (1.0, 12.0, 11.0))], legacy=True)
+    log = MetricsLogger(old)  # what a resume into that folder does
+    log.log(4096, {"eval/completion_rate": 1.0, "eval/gates_passed_mean": 12.0, "eval/lap_time_median_s": 10.5})
+    header = (old / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert "eval/gates_passed_mean" in header and "eval/gates" not in header and "eval/lap_time_s" not in header
+    assert [r["eval/lap_time_median_s"] for r in log.rows if r.get("eval/completion_rate") == 1.0] == [11.0, 10.5]

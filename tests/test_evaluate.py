@@ -41,8 +41,8 @@ def test_a_batch_flies_the_episodes_one_env_flies_from_the_same_seeds(actor):
 def test_the_periodic_evaluation_gives_the_same_summary_batched(actor):
     one, batch = EnvFactory(CFG)(), EnvFactory(CFG, num_envs=2)()
     a, b = evaluate_policy(one, actor, 3, seed=0), evaluate_policy(batch, actor, 3, seed=0)  # rounds of 2 and 1
-    assert a.keys() == b.keys() and a["gates"] == b["gates"] and a["crash_rate"] == b["crash_rate"]
-    assert a["return"] == pytest.approx(b["return"], rel=1e-3)
+    assert a.keys() == b.keys() and a["gates_passed_mean"] == b["gates_passed_mean"] and a["collision_rate"] == b["collision_rate"]
+    assert a["return_mean"] == pytest.approx(b["return_mean"], rel=1e-3)
     one.close(), batch.close()
 
 

@@ -230,7 +230,7 @@ def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
     assert [r["flown_by"] for r in warm["rounds"]] == ["teacher", "student"] and warm["rounds"][-1]["frames"] == 300
     first = (out / "metrics.csv").read_text().splitlines()
     header, row0 = first[0].split(","), first[1].split(",")
-    assert row0[0] == "0" and row0[header.index("eval/gates")] != ""
+    assert row0[0] == "0" and row0[header.index("eval/gates_passed_mean")] != ""
     assert (out / "checkpoints" / "best.pt").is_file()
     # uav-eval takes the observation layout the policy was trained with (3 observed gates, the heading frame)
     ev = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={out / 'checkpoints' / 'best.pt'}",

@@ -57,6 +57,16 @@ def experiment_loggers(out_dir: Path, params, run_name: str, config: dict) -> li
     return loggers
 
 
+# metrics.csv columns of runs made before the evaluation took eval.json's names
+LEGACY_COLUMNS = {"eval/return": "eval/return_mean", "eval/gates": "eval/gates_passed_mean",
+                  "eval/crash_rate": "eval/collision_rate", "eval/lap_time_s": "eval/lap_time_median_s"}
+
+
+def current_names(row: dict) -> dict:
+    """A metrics.csv row with its columns under today's names (older runs' rows as they would be written now)."""
+    return {LEGACY_COLUMNS.get(k, k): v for k, v in row.items()}
+
+
 class MetricsLogger:
     """``log(frames, row)`` appends ``row`` to ``metrics.csv`` (header fixed by the first row, widened when a
     key is new) and sends its finite numbers to each of ``loggers`` (TorchRL ``Logger``s) at step ``frames``."""
@@ -65,19 +75,22 @@ class MetricsLogger:
         self.path = Path(out_dir) / "metrics.csv"
         self.rows: list[dict] = []
         self._fields: list[str] | None = None
+        self._rename = False  # an older run's columns: the file is rewritten under today's names at the next row
         if self.path.is_file():  # resuming: keep what was logged
             with self.path.open() as f:
                 reader = csv.DictReader(f)
-                self._fields = reader.fieldnames
-                self.rows = [{k: float(v) if v not in ("", None) else math.nan for k, v in r.items()} for r in reader]
+                self._fields = [LEGACY_COLUMNS.get(k, k) for k in reader.fieldnames or []]
+                self._rename = self._fields != list(reader.fieldnames or [])
+                self.rows = [current_names({k: float(v) if v not in ("", None) else math.nan for k, v in r.items()})
+                             for r in reader]
         self.loggers = list(loggers or [])
 
     def log(self, frames: int, row: dict) -> None:
         row = {"frames": frames, **row}
         self.rows.append(row)
         new = [k for k in row if k not in (self._fields or [])]
-        if new:  # a new column (e.g. the first evaluation): rewrite the file with the wider header
-            self._fields = (self._fields or []) + new
+        if new or self._rename:  # a new column (e.g. the first evaluation): rewrite the file with the wider header
+            self._fields, self._rename = (self._fields or []) + new, False
             buf = io.StringIO()
             writer = csv.DictWriter(buf, self._fields, restval="")
             writer.writeheader()
@@ -117,12 +130,12 @@ def plot_curves(rows: list[dict], out: Path, title: str = "") -> Path:
         return [r.get(key, math.nan) for r in rows]
 
     axes[0].plot(frames, series("train/return"), label="training episodes", color="#c0392b", alpha=0.8)
-    axes[0].plot(frames, series("eval/return"), "o-", label="evaluation (deterministic)", color="#2c3e50", ms=3)
+    axes[0].plot(frames, series("eval/return_mean"), "o-", label="evaluation (deterministic)", color="#2c3e50", ms=3)
     axes[0].set_xlabel("frames")
     axes[0].set_ylabel("episode return")
     axes[0].legend(fontsize=8)
     axes[1].plot(frames, series("train/gates"), label="gates per episode (train)", color="#d35400")
-    axes[1].plot(frames, series("eval/gates"), "o-", label="gates per episode (eval)", color="#7f3000", ms=3)
+    axes[1].plot(frames, series("eval/gates_passed_mean"), "o-", label="gates per episode (eval)", color="#7f3000", ms=3)
     ax2 = axes[1].twinx()
     ax2.plot(frames, series("eval/completion_rate"), "s--", label="lap completion (eval)", color="#27ae60", ms=3)
     ax2.set_ylim(-0.05, 1.05)

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from .evaluate import run_torchrl_rounds
+from .evaluate import run_torchrl_rounds, summarize
+
+# the periodic evaluation's metrics (metrics.csv's eval/<name>): eval.json's names for the same quantities
+EVAL_METRICS = ("return_mean", "gates_passed_mean", "completion_rate", "collision_rate", "lap_time_median_s")
 
 
 def _finished(td: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -45,23 +47,19 @@ def episode_stats(batch: TensorDictBase) -> dict[str, float]:
 
 def eval_score(ev: dict) -> float:
     """The ``best.pt`` rule: lap completion first, then gates passed, then a faster median lap."""
-    lap = 0.0 if math.isnan(ev["lap_time_s"]) else ev["lap_time_s"]
-    return ev["completion_rate"] * 100 + ev["gates"] - 0.01 * lap
+    lap = ev["lap_time_median_s"]
+    lap = 0.0 if lap is None or math.isnan(lap) else lap
+    return ev["completion_rate"] * 100 + ev["gates_passed_mean"] - 0.01 * lap
 
 
 def evaluate_policy(env, actor, episodes: int, seed: int) -> dict[str, float]:
     """Deterministic rollouts (the distribution's mode) of ``episodes`` episodes from seeds ``seed + i``:
-    the means of ``episode_stats``' entries and the median lap.
+    ``EVAL_METRICS`` of ``uav-eval``'s summary (the same rollouts and the same formulas; NaN for the median
+    lap when no episode lapped).
 
     ``env`` is one env, or a batch of N (``make_torchrl_env(num_envs=N)``): then N episodes fly at once,
     the same episodes as one env flies them in turn (``run_torchrl_episodes``).
     """
     results = [r for flown in run_torchrl_rounds(env, actor, episodes, seed) for r in flown]
-    laps = [r.lap_time_s for r in results if r.completed]
-    return {
-        "return": float(np.mean([r.episode_return for r in results])),
-        "gates": float(np.mean([r.gates_passed for r in results])),
-        "completion_rate": float(np.mean([r.completed for r in results])),
-        "crash_rate": float(np.mean([r.crashed for r in results])),
-        "lap_time_s": float(np.median(laps)) if laps else math.nan,
-    }
+    summary = summarize(results, checkpoint="", seed=seed, baseline_is_self=False)
+    return {k: math.nan if summary[k] is None else float(summary[k]) for k in EVAL_METRICS}

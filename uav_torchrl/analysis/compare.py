@@ -19,6 +19,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from ..algo.metrics import current_names  # noqa: E402
 from ..files.figures import save_figure  # noqa: E402
 
 __all__ = ["Arm", "load_arm", "plot_comparison", "results_table", "seeds_table"]
@@ -59,7 +60,7 @@ def load_arm(label: str, run_dir: str | Path, eval_json: str | Path | None = Non
         rounds = json.loads(warm.read_text()).get("rounds", [])
         imitation = int(rounds[-1]["frames"]) if rounds else 0
     with metrics.open() as f:
-        rows = [{k: _float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        rows = [current_names({k: _float(v) for k, v in r.items()}) for r in csv.DictReader(f)]
     rows = [dict(r, frames=r["frames"] + imitation) for r in rows if math.isfinite(r.get("eval/completion_rate", math.nan))]
     if max_frames is not None:
         rows = [r for r in rows if r["frames"] <= max_frames]
@@ -85,8 +86,8 @@ def plot_comparison(arms: list[Arm], out: str | Path, title: str = "") -> Path:
         style = {"label": arm.label if first else None, "color": colours.get(arm.label)}
         line = axes[0].plot(x, [r["eval/completion_rate"] for r in arm.rows], "o-", ms=3, **style)[0]
         colours.setdefault(arm.label, line.get_color())
-        axes[1].plot(x, [r["eval/gates"] for r in arm.rows], "o-", ms=3, color=line.get_color())
-        axes[2].plot(x, [r.get("eval/lap_time_s", math.nan) for r in arm.rows], "o-", ms=3, color=line.get_color())
+        axes[1].plot(x, [r["eval/gates_passed_mean"] for r in arm.rows], "o-", ms=3, color=line.get_color())
+        axes[2].plot(x, [r.get("eval/lap_time_median_s", math.nan) for r in arm.rows], "o-", ms=3, color=line.get_color())
         if arm.imitation_frames:
             for ax in axes:
                 ax.axvline(arm.imitation_frames, color=line.get_color(), lw=0.6, ls=":")
@@ -113,8 +114,8 @@ def _score(row: dict) -> float:
     """The ``best.pt`` rule (``algo.rollout_stats.eval_score``) on a metrics row."""
     from ..algo.rollout_stats import eval_score  # noqa: PLC0415 - the one definition of the rule
 
-    return eval_score({"completion_rate": row["eval/completion_rate"], "gates": row["eval/gates"],
-                       "lap_time_s": row.get("eval/lap_time_s", math.nan)})
+    return eval_score({"completion_rate": row["eval/completion_rate"], "gates_passed_mean": row["eval/gates_passed_mean"],
+                       "lap_time_median_s": row.get("eval/lap_time_median_s", math.nan)})
 
 
 def results_table(arms: list[Arm]) -> str:
