@@ -3,6 +3,7 @@
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -54,8 +55,12 @@ def test_wandb_offline_run_is_written_into_the_run_folder(tmp_path):
     pytest.importorskip("wandb")
     _log(tmp_path, _params(wandb=True))
     (run_file,) = (tmp_path / "wandb").glob("offline-run-*/run-*.wandb")  # offline: nothing left the machine
+    wanted = (b"train/return", b"eval/completion_rate", b"algo.lr")
+    deadline = time.monotonic() + 30  # wandb's service process may finish writing after finish() returns (seen under load)
+    while not all(w in run_file.read_bytes() for w in wanted) and time.monotonic() < deadline:
+        time.sleep(0.2)
     data = run_file.read_bytes()
-    assert b"train/return" in data and b"eval/completion_rate" in data and b"algo.lr" in data
+    assert all(w in data for w in wanted), data[:200]
 
 
 def test_a_bad_logger_setting_fails_before_any_work(tmp_path):

@@ -269,6 +269,22 @@ def test_shipped_scratch_checkpoint_laps_ahead_of_the_rival_and_was_trained_with
     assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
 
 
+def test_shipped_pointnet_scratch_checkpoint_laps_from_the_point_cloud_chain_without_a_planner(tmp_path):
+    """checkpoints/ppo_pointnet_scratch.pt: PPO-PointNet from scratch (no warm start), the full chain, the LiDAR at 10 Hz."""
+    ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_scratch.pt"
+    config = load_checkpoint(ckpt)["config"]
+    assert config["algo"]["warm_start"]["frames"] == 0 and config["model"]["use_features"]
+    assert [t["name"] for t in config["transforms"]] == ["VoxelDownsample", "ScoreDenoise", "PointSegmentation"]
+    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "episodes=2", "num_envs=2",
+                           "lidar.rate_hz=10", "env.start_jitter.position_m=0.5", "env.gate_jitter.position_m=0.3",
+                           "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
+    assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
+
+
 def test_shipped_random_track_checkpoint_laps_an_unseen_track_ahead_of_the_rival(tmp_path):
     """checkpoints/ppo_pointnet_random_tracks.pt (the curriculum) on a procedural track it never trained on."""
     ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_random_tracks.pt"

@@ -17,6 +17,8 @@
 #   gates only and half the spawns at the start (take-offs), to 786,432: the policy of the first stage
 #   passes ~8.5 gates a training episode but rarely takes off and laps on the nominal gates.
 # The periodic evaluation flies the nominal gates from the start; best.pt is the best of them over both stages.
+# The default model is PPO-PointNet (the full chain and the frozen encoder's features + the state);
+# `model=mlp transforms=none` is the state-only policy.
 env:
   spawn: random_segment
   time_limit_s: 20.0
@@ -28,6 +30,8 @@ reward:
   time: 0.5
 model:
   std: {init: 0.15, step: 0.025, every_frames: 250000, floor: 0.05, learned: false}
+  feature_scale: 0.1  # PointNet features x 0.1 before the heads: at 1.0 Adam's steps on the zero-initialised
+                      # feature weights swamped the state (0 gates at 139k frames vs 3.3 with 0.1); state-only: no effect
 algo:
   lr: 3.0e-4
   epochs: 8
