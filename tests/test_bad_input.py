@@ -70,6 +70,7 @@ TABLE = [  # (what is built, how, the exception, words the one line must hold: t
     ("CollectorParams.worker_timeout_s", lambda: CollectorParams(worker_timeout_s=0), ValueError,
      ["collector.worker_timeout_s must be >= 1", "got 0"]),
     ("RunParams", lambda: RunParams(eval_episodes=0), ValueError, ["train.eval_episodes must be >= 1", "got 0"]),
+    ("RunParams.select", lambda: RunParams(select="newest"), ValueError, ["train.select must be one of", "'final'", "'newest'"]),
     ("GateRaceEnv.track", lambda: GateRaceEnv(track="nope"), TrackError, ["unknown track 'nope'", "available"]),
     ("GateRaceEnv.env key", lambda: GateRaceEnv(env={"bogus": 1}), ValueError, ["['bogus']", "valid keys"]),
     ("GateRaceBatch", lambda: GateRaceBatch(0), ValueError, ["num_envs must be an integer >= 1", "got 0"]),

@@ -219,6 +219,18 @@ def test_pointnet_fine_tuned_end_to_end_trains_the_encoder_and_evaluates(tmp_pat
     assert json.loads((tmp_path / "eval" / "eval.json").read_text())["episodes"] == 1
 
 
+def test_train_select_final_keeps_the_last_weights_as_best(tmp_path):
+    """train.select=final: the periodic evaluations are logged, and best.pt holds the final weights."""
+    out = tmp_path / "run"
+    proc = uav_train(*tiny(out, 512, "train.select=final", "train.eval_every_frames=256", "train.eval_episodes=1"),
+                     cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    best, final = (load_checkpoint(out / "checkpoints" / name) for name in ("best.pt", "final.pt"))
+    assert best["frames"] == final["frames"] == 512
+    assert all(torch.equal(a, b) for a, b in zip(best["actor"].values(), final["actor"].values()))
+    assert "eval/completion_rate" in (out / "metrics.csv").read_text().splitlines()[0]
+
+
 def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
     """algo.warm_start: DAgger before PPO, warm_start.json, an evaluation at frame 0 that can be best.pt."""
     out = tmp_path / "run"

@@ -117,6 +117,9 @@ class CollectorParams:
         return self.envs_per_worker if self.envs_per_worker > 1 else None
 
 
+SELECT_RULES = ("best_eval", "final")  # what best.pt holds: the best periodic evaluation's weights, or the last ones
+
+
 @dataclass
 class RunParams:
     """Evaluation, checkpointing and plotting cadence of a training run, and its checkpoint rule."""
@@ -125,7 +128,7 @@ class RunParams:
     eval_episodes: int = 10
     checkpoint_every_frames: int = 100_000
     plot_every_batches: int = 5
-    select: str = "best_eval"  # best_eval: the checkpoint with the best periodic evaluation is "best.pt"
+    select: str = "best_eval"  # best.pt: best_eval = the best periodic evaluation; final = the last weights
     record_every_episodes: int = 0  # > 0: every K-th training episode of each env to <run>/episodes/*.mcap
     eval_env: Any = None  # env.* overrides of the periodic evaluation, e.g. {spawn: start}; null = none
     # a curriculum in one run: [{from_frames: N, env: {...}, reward: {...}, ...}, ...], each entry's config
@@ -138,5 +141,5 @@ class RunParams:
                 raise ValueError(f"train.{name} must be >= 1, got {getattr(self, name)}")
         if self.record_every_episodes < 0:
             raise ValueError(f"train.record_every_episodes must be >= 0 (0 = off), got {self.record_every_episodes}")
-        if self.select != "best_eval":
-            raise ValueError(f"train.select must be 'best_eval', got {self.select!r}")
+        if self.select not in SELECT_RULES:
+            raise ValueError(f"train.select must be one of {list(SELECT_RULES)}, got {self.select!r}")

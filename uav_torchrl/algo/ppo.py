@@ -203,7 +203,7 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
         status.set(phase, frames, batches)
         ev = evaluate_policy(eval_env, actor, cfg.train.eval_episodes, seed=cfg.seed + 10_000)
         score = eval_score(ev)
-        if score > best:
+        if cfg.train.select == "best_eval" and score > best:
             best = score
             checkpoint("best.pt", ev)
         return {f"eval/{k}": v for k, v in ev.items()}
@@ -288,6 +288,8 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
         summary = {"frames": frames, "batches": batches, "interrupted": stop.requested}
         if not stop.requested:
             checkpoint("final.pt")
+            if cfg.train.select == "final":  # best.pt by the rule asked for: the last weights
+                checkpoint("best.pt")
     except KeyboardInterrupt:
         if watchdog.failure:
             failure = WorkerFailure(f"{watchdog.failure}; the run stops, {ckpt_dir / 'last.pt'} holds its last batch")

@@ -34,5 +34,5 @@ train:
   eval_env: {spawn: start, time_limit_s: 300.0}
   checkpoint_every_frames: 32768
   plot_every_batches: 5
-  select: best_eval          # best.pt = the checkpoint with the best periodic deterministic evaluation
+  select: best_eval          # best.pt = the checkpoint with the best periodic deterministic evaluation (final: the last weights)
   record_every_episodes: 0   # K > 0: every K-th training episode of each env -> <run>/episodes/ep_<n>.mcap
