@@ -1,0 +1,3 @@
+- experiment=scratch
+- seed=1
+- lidar.rate_hz=10
