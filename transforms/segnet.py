@@ -43,14 +43,9 @@ def local_moments(points: torch.Tensor, mask: torch.Tensor, scales, base: float 
     ``points`` must be zero at invalid entries; ``mask`` may be ``None`` when all are valid.
     """
     qp = points if queries is None else queries
-    lib = _native.library_for(points) if numpy_ok(points) and numpy_ok(qp) and _native.library_for(qp) else None
-    if lib is not None:  # one C loop over the pairs within reach: no (B, N, K) temporaries
+    if numpy_ok(points) and numpy_ok(qp) and (points.shape[0] == 1 or _native.library_for(points) is not None):
         valid = None if mask is None else mask.numpy()
-        return torch.from_numpy(_native.local_moments(lib, points.numpy(), valid, qp.numpy(), scales, base, per_m))
-    if points.shape[0] == 1 and numpy_ok(points) and (queries is None or numpy_ok(queries)):  # one cloud: numpy
-        q = points[0] if queries is None else queries[0]
-        valid = None if mask is None else mask[0].numpy()
-        return torch.from_numpy(_local_moments_numpy(points[0].numpy(), q.numpy(), valid, scales, base, per_m))[None]
+        return torch.from_numpy(_moments_of_arrays(points.numpy(), valid, qp.numpy(), scales, base, per_m))
     sc = torch.tensor([float(v) for v in scales], dtype=points.dtype, device=points.device).view(-1, 1, 1, 1)
     sq = (points * points).sum(-1)
     sq_q = sq if queries is None else (qp * qp).sum(-1)
@@ -77,6 +72,18 @@ _PAIR_A, _PAIR_B = [0, 0, 1], [1, 2, 2]  # the xy, xz, yz products
 _LIFT_I = np.array([0, 0, 0, 0, 1, 2, 3, 1, 1, 2])  # rows of (1, x, y, z) whose products are
 _LIFT_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])  # 1 x y z xx yy zz xy xz yz
 _OUTER_I, _OUTER_J = np.array([0, 1, 2, 0, 0, 1]), np.array([0, 1, 2, 1, 2, 2])  # xx yy zz xy xz yz
+
+
+def _moments_of_arrays(p: np.ndarray, valid: np.ndarray | None, q: np.ndarray, scales, base: float,
+                       per_m: float) -> np.ndarray:
+    """:func:`local_moments` of numpy arrays p (B, N, 3), valid (B, N) or None, q (B, K, 3) -> (B, K, 10 * S):
+    the compiled loop over the pairs within reach where it loads (no (B, N, K) temporaries), otherwise the
+    numpy form cloud by cloud."""
+    lib = _native.library_for(p)
+    if lib is not None:
+        return _native.local_moments(lib, p, valid, q, scales, base, per_m)
+    return np.stack([_local_moments_numpy(p[b], q[b], None if valid is None else valid[b], scales, base, per_m)
+                     for b in range(p.shape[0])])
 
 
 def _local_moments_numpy(p: np.ndarray, q: np.ndarray, valid: np.ndarray | None, scales, base: float,
@@ -281,10 +288,7 @@ class PointSegNet(nn.Module):
         a = self._derived.get(self, self._numpy_layers)
         h = matmul(local, a["local_proj"][0]) + (a["local_proj"][1] + matmul(glob[None], a["global_proj"]))
         if self.moments:
-            lib = _native.library_for(points)
-            mom = (_native.local_moments(lib, points[None], None, queries[None], self.moments, MOMENT_BASE, MOMENT_PER_M)[0]
-                   if lib is not None else
-                   _local_moments_numpy(points, queries, None, self.moments, MOMENT_BASE, MOMENT_PER_M))
+            mom = _moments_of_arrays(points[None], None, queries[None], self.moments, MOMENT_BASE, MOMENT_PER_M)[0]
             h += matmul(dense_numpy(mom, a["moment"]), a["moment_proj"])
         if a["norm0"] is not None:
             h = layer_norm_numpy(h, *a["norm0"])

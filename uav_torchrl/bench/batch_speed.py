@@ -88,27 +88,23 @@ def bench_batch_collector(cfg: dict, chain: list, sizes: list[int], frames: int,
     against N envs per process, each in a fresh process, with the ratio to the single env; then for each
     LiDAR rate of ``lidar_rates`` (Hz, below the control rate) one env and N envs at that rate, with their
     ratios to the single env at the config's rate and at the same LiDAR rate."""
-    single = _in_process(_collector_worker, cfg, chain, None, frames, repeats)
-    rate = cfg.get("lidar", {}).get("rate_hz")
-    label = "a scan per step" if rate is None else f"LiDAR at {rate:g} Hz"
-    rows = [{"name": f"collector, one env, full chain + PointNet policy, {label}", "median": single,
-             "unit": "frames/s", "notes": f"{1e3 / single:.2f} ms/frame; sync Collector, {frames} frames a batch"}]
-    for n in sizes:
-        fps = _in_process(_collector_worker, cfg, chain, n, frames, repeats)
-        rows.append({"name": f"collector, N={n} envs per process, full chain + PointNet policy, {label}",
-                     "median": fps, "unit": "frames/s",
-                     "notes": f"{1e3 / fps:.2f} ms/frame; {fps / single:.2f}x the one-env collector"})
-    for hz in lidar_rates:
-        slow = {**cfg, "lidar": {**cfg.get("lidar", {}), "rate_hz": float(hz)}}
-        one = _in_process(_collector_worker, slow, chain, None, frames, repeats)
-        rows.append({"name": f"collector, one env, full chain + PointNet policy, LiDAR at {hz:g} Hz", "median": one,
-                     "unit": "frames/s", "notes": f"{1e3 / one:.2f} ms/frame; {one / single:.2f}x the one-env collector"})
+    base = cfg.get("lidar", {}).get("rate_hz")
+    rows, single = [], 0.0
+    for k, hz in enumerate([base, *lidar_rates]):
+        conf = cfg if hz == base else {**cfg, "lidar": {**cfg.get("lidar", {}), "rate_hz": float(hz)}}
+        label = "a scan per step" if hz is None else f"LiDAR at {hz:g} Hz"
+        one = _in_process(_collector_worker, conf, chain, None, frames, repeats)
+        single = one if k == 0 else single
+        notes = f"{1e3 / one:.2f} ms/frame; " + (f"sync Collector, {frames} frames a batch" if k == 0
+                                                 else f"{one / single:.2f}x the one-env collector")
+        rows.append({"name": f"collector, one env, full chain + PointNet policy, {label}", "median": one,
+                     "unit": "frames/s", "notes": notes})
         for n in sizes:
-            fps = _in_process(_collector_worker, slow, chain, n, frames, repeats)
-            rows.append({"name": f"collector, N={n} envs per process, full chain + PointNet policy, LiDAR at {hz:g} Hz",
+            fps = _in_process(_collector_worker, conf, chain, n, frames, repeats)
+            same_rate = "" if k == 0 else f", {fps / one:.2f}x one env at {hz:g} Hz"
+            rows.append({"name": f"collector, N={n} envs per process, full chain + PointNet policy, {label}",
                          "median": fps, "unit": "frames/s",
-                         "notes": f"{1e3 / fps:.2f} ms/frame; {fps / single:.2f}x the one-env collector, "
-                                  f"{fps / one:.2f}x one env at {hz:g} Hz"})
+                         "notes": f"{1e3 / fps:.2f} ms/frame; {fps / single:.2f}x the one-env collector{same_rate}"})
     return rows
 
 
