@@ -1,9 +1,13 @@
 """Golden trajectories of the single gate-race env, for the batched env's equivalence test.
 
 ``python -m tests.golden`` flies each scenario below in ``GateRaceEnv`` for every seed and writes
-``tests/data/golden/<scenario>_seed<S>.npz``. The committed files were recorded from the single env as it
-was before the batched simulator existed (the commit is in each file's ``commit`` entry), so the test
-compares the new code with the old one, not with itself.
+``tests/data/golden/<scenario>_seed<S>.npz``. The files were first recorded from the single env as it
+was before the batched simulator existed (``ecb4f4a``), so the test compared the new code with the old one,
+not with itself; the batched env matched them until the LiDAR noise became the one model of
+``transforms.lidar_range_noise`` (2026-12-20), which changed the env's random streams on purpose. They
+were then recorded again from the single env (the commit is in each file's ``commit`` entry); the physics
+was unchanged: the first episode of ``soccer_easy`` seed 0 (no wind: no random draw during the steps) has
+the same states to the last bit in both recordings.
 
 Each file holds one env's stream: ``reset(seed=S)`` once, then ``STEPS`` steps of recorded actions, with
 ``reset()`` (no seed: the env's own generator goes on) after every terminated or truncated step. The

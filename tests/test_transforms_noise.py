@@ -170,3 +170,17 @@ def test_transform_in_env_runs_on_reset_and_specs_pass():
     assert spec["noisy"].shape == (2, 64, 3) and isinstance(spec["noisy_mask"], Binary)
     td = env.reset()
     assert not torch.equal(td["lidar", "noisy"], td["lidar", "points"])
+
+
+def test_range_noise_with_a_generator_per_row_matches_each_row_alone_and_checks_the_count():
+    from transforms import lidar_range_noise
+
+    ranges = torch.rand(3, 200) * 30 + 1
+    hit = torch.rand(3, 200) > 0.3
+    gens = [torch.Generator().manual_seed(k) for k in range(3)]
+    noisy, valid, spur = lidar_range_noise(ranges, hit, 0.1, 0.05, 0.05, generator=gens)
+    for k in range(3):
+        one = lidar_range_noise(ranges[k], hit[k], 0.1, 0.05, 0.05, generator=torch.Generator().manual_seed(k))
+        assert torch.equal(noisy[k], one[0]) and torch.equal(valid[k], one[1]) and torch.equal(spur[k], one[2])
+    with pytest.raises(ValueError, match="one per row of ranges' first dim \\(3\\), got 2"):
+        lidar_range_noise(ranges, hit, generator=gens[:2])

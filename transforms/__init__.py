@@ -21,7 +21,7 @@ from .denoise import ScoreDenoise, ScoreDenoiseNet, score_denoise
 from .features import PointNetFeatures
 from .ground import GroundRemoval, ransac_ground_mask
 from .new_scans import NewScansOnly
-from .noise import LidarNoise, lidar_noise
+from .noise import LidarNoise, lidar_noise, lidar_range_noise
 from .knn import knn_graph
 from .pointnet import ENCODER_FILE, WEIGHTS_DIR, PointNetEncoder, load_pointnet_encoder, masked_max_pool
 from .segmentation import CLASSES as SEGMENT_CLASSES
@@ -45,6 +45,7 @@ __all__ = [
     "load_pointnet_encoder",
     # tensor functions
     "lidar_noise",
+    "lidar_range_noise",
     "voxel_downsample",
     "voxel_downsample_exportable",
     "ransac_ground_mask",

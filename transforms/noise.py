@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite
@@ -9,7 +11,7 @@ from torchrl.data import Composite
 from ._base import CloudTransform, mask_spec, unbounded_spec
 from ._checks import check_cloud, check_int_at_least, check_keys, check_non_negative, check_probability
 
-__all__ = ["LidarNoise", "lidar_noise"]
+__all__ = ["LidarNoise", "lidar_noise", "lidar_range_noise"]
 
 
 def _check_ranges(range_min, range_max):
@@ -41,6 +43,70 @@ def _check_directions(directions: torch.Tensor | None, points: torch.Tensor) -> 
     return directions / norm
 
 
+def lidar_range_noise(
+    ranges: torch.Tensor,
+    hit: torch.Tensor,
+    range_sigma: float = 0.03,
+    dropout: float = 0.01,
+    spurious: float = 0.002,
+    range_min: float = 0.3,
+    range_max: float = 40.0,
+    spurious_on_misses: bool = True,
+    generator: torch.Generator | Sequence[torch.Generator] | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The LiDAR noise model on ranges along known rays: the one law of the project (``lidar_noise`` applies
+    it to points, the race env to its ray casts).
+
+    Per ray, in this order (each step's random draw taken from ``generator`` in this order):
+
+    1. spurious return, with probability ``spurious``: the range is replaced by one drawn uniformly in
+       ``[range_min, r]`` (``r`` the true range clipped to ``[range_min, range_max]``: something, dust or a
+       stray echo, in front of the true hit); a ray without a hit gets one uniform in ``[range_min,
+       range_max]`` if ``spurious_on_misses`` (its direction is known), else none;
+    2. range noise: ``r += range_sigma * N(0, 1)``;
+    3. out of range: a return whose noisy range leaves ``[range_min, range_max]`` is dropped, as the sensor
+       would not report it;
+    4. dropout, with probability ``dropout``: the return is lost.
+
+    Args:
+        ranges: (...) float true ranges (any value where ``hit`` is False); hit: (...) bool.
+        generator: one ``torch.Generator``, or one per row of the first dim (a batch of sensors, each with
+            its own stream: row ``i`` then gets exactly what a call on row ``i`` alone with its generator gets).
+    Returns:
+        ``(noisy, valid, spur)``: noisy ranges (the input range where a hit is untouched, meaningless where
+        not ``valid``), the returns the sensor reports, and which of them are spurious.
+    """
+    dt, dev, shape = ranges.dtype, ranges.device, ranges.shape
+    per_row = generator is not None and not isinstance(generator, torch.Generator)
+    if per_row and (ranges.ndim == 0 or len(generator) != shape[0]):
+        raise ValueError(f"generator: give one torch.Generator or one per row of ranges' first dim "
+                         f"({shape[0] if ranges.ndim else 'none'}), got {len(generator)}")
+
+    def draw(fn):
+        if not per_row:
+            return fn(shape, generator=generator, dtype=dt, device=dev)
+        return torch.stack([fn(shape[1:], generator=g, dtype=dt, device=dev) for g in generator])
+
+    def rand():
+        return draw(torch.rand)
+
+    valid = hit.clone()
+    noisy = ranges
+    spur = torch.zeros_like(hit)
+    if spurious > 0:
+        can = torch.ones_like(hit) if spurious_on_misses else hit
+        spur = (rand() < spurious) & can
+        upper = torch.where(hit, ranges.clamp(range_min, range_max), torch.full_like(ranges, range_max))
+        noisy = torch.where(spur, range_min + rand() * (upper - range_min), noisy)
+        valid = valid | spur
+    if range_sigma > 0:
+        noisy = noisy + range_sigma * draw(torch.randn)
+    valid = valid & (noisy >= range_min) & (noisy <= range_max)
+    if dropout > 0:
+        valid = valid & (rand() >= dropout)
+    return noisy, valid, spur
+
+
 def lidar_noise(
     points: torch.Tensor,
     mask: torch.Tensor | None = None,
@@ -52,22 +118,13 @@ def lidar_noise(
     directions: torch.Tensor | None = None,
     generator: torch.Generator | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Corrupt a LiDAR scan like a real sensor would: range noise, dropouts and spurious returns.
+    """Corrupt a LiDAR scan like a real sensor would: range noise, dropouts and spurious returns, by
+    :func:`lidar_range_noise` (the model, step by step) along each point's ray.
 
-    Per ray, in this order:
-
-    1. spurious return, with probability ``spurious``: the range is replaced by one drawn
-       uniformly in ``[range_min, r]`` (``r`` = the true range, clipped to ``[range_min, range_max]``;
-       something, dust or a stray echo, in front of the true hit). A missed ray
-       (``mask == False``, stored as zeros) has no known direction, so it can only get one when
-       ``directions`` gives the rays' unit directions (then its range is uniform in
-       ``[range_min, range_max]`` and it becomes valid); without ``directions`` only valid rays
-       (with a non-zero range) get spurious returns.
-    2. range noise: ``r += range_sigma * N(0, 1)`` along the ray direction (the point's own
-       direction, so the noise is purely radial).
-    3. out of range: a point whose noisy range leaves ``[range_min, range_max]`` is dropped, as
-       the sensor would not report it.
-    4. dropout, with probability ``dropout``: the return is lost.
+    A missed ray (``mask == False``, stored as zeros) has no known direction, so it can only get a spurious
+    return when ``directions`` gives the rays' unit directions (then its range is uniform in ``[range_min,
+    range_max]`` and it becomes valid); without ``directions`` only valid rays (with a non-zero range) get
+    spurious returns. The noise is purely radial (along the point's own direction).
 
     Args:
         points: (..., N, 3) float, sensor frame (rays start at the origin); any leading batch dims.
@@ -89,28 +146,10 @@ def lidar_noise(
     directions = _check_directions(directions, points)
 
     dt, dev = points.dtype, points.device
-    shape = points.shape[:-1]
-
-    def rand():
-        return torch.rand(shape, generator=generator, dtype=dt, device=dev)
-
     r = points.norm(dim=-1)
     has_hit = mask & (r > 0)
-    valid = has_hit.clone()
-    new_range = r.clone()
-    spur = torch.zeros_like(mask)
-    if spurious > 0:
-        can = has_hit if directions is None else torch.ones_like(mask)
-        spur = (rand() < spurious) & can
-        upper = torch.where(has_hit, r.clamp(range_min, range_max), torch.full_like(r, range_max))
-        new_range = torch.where(spur, range_min + rand() * (upper - range_min), new_range)
-        valid = valid | spur
-    if range_sigma > 0:
-        new_range = new_range + range_sigma * torch.randn(shape, generator=generator, dtype=dt, device=dev)
-    valid = valid & (new_range >= range_min) & (new_range <= range_max)
-    if dropout > 0:
-        valid = valid & (rand() >= dropout)
-
+    new_range, valid, spur = lidar_range_noise(r, has_hit, range_sigma, dropout, spurious, range_min, range_max,
+                                               directions is not None, generator)
     # Keep a valid, untouched point bit-identical: scale it by new_range / r (exactly 1 without noise).
     scale = torch.where(has_hit, new_range / torch.where(has_hit, r, torch.ones_like(r)), torch.zeros_like(r))
     out = points * scale.unsqueeze(-1)

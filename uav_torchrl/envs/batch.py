@@ -5,7 +5,8 @@ Each env is a ``GateRaceEnv`` racing in its own cell of a shared ``RaceWorld`` (
 everything it has alone: its seed and random generator, spawn, start and gate jitter, per-episode random
 track, rival, wind, LiDAR noise and truth labels. A batch step runs every env's ``begin_step``, then one
 control period of the world for all drones (one ``stepSimulation`` per physics substep), every env's
-``settle_step``, one ``rayTestBatch`` for all LiDARs, and every env's ``finish_step``.
+``settle_step``, one ``rayTestBatch`` for all LiDARs, their noise in one call (one random stream per
+env), and every env's ``finish_step``.
 
 Seeding: ``reset(seed=s)`` seeds env ``i`` with ``s + i``, so env ``i`` of a batch flies exactly as a
 single ``GateRaceEnv`` reset with ``seed=s + i`` and given the same actions (to float rounding: tested
@@ -27,6 +28,7 @@ from ..sim.rival import RivalParams
 from ..sim.world import RaceWorld
 from .config import EnvParams, TrackSource
 from .gate_race import GateRaceEnv
+from .lidar_scan import LidarScan, scans_from_hits
 
 
 class GateRaceBatch:
@@ -77,14 +79,15 @@ class GateRaceBatch:
         for env, result in zip(stepping, results):
             env.settle_step(result)
         scanning = [j for j, env in enumerate(stepping) if env.scan_due]  # a slower LiDAR holds its scan
-        hits: list[tuple | None] = [None] * len(envs)
+        scans: list[LidarScan | None] = [None] * len(envs)
         if scanning:
             dist, labels, _ = self.world.cast([envs[j] for j in scanning])
+            new = scans_from_hits(dist, labels, stepping[0].lidar_directions, [stepping[j].scan_noise for j in scanning])
             for row, j in enumerate(scanning):
-                hits[j] = (dist[row], labels[row])
+                scans[j] = new[row]
         out: list[tuple | None] = [None] * self.num_envs
         for j, (i, env) in enumerate(zip(envs, stepping)):
-            out[i] = env.finish_step(hits[j])
+            out[i] = env.finish_step(scans[j])
         return out
 
     def close(self) -> None:

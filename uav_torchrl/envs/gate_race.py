@@ -54,7 +54,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..params import build
-from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams, ray_directions, scan_from_hits
+from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams, ray_directions
 from ..sim.quadrotor import DroneState
 from ..sim.race import RaceProgress
 from ..sim.rival import RivalParams
@@ -64,6 +64,7 @@ from ..sim.world import RaceWorld
 from ..sim.world_params import StepResult
 from ..sim.world_slot import WorldSlot
 from .config import EnvParams, TrackSource
+from .lidar_scan import LidarScan, ScanNoise, scans_from_hits
 from .observation import state_vector
 from .reward import TERMS, RewardParams, frame_proximity, reward_terms
 
@@ -105,7 +106,8 @@ class GateRaceEnv(gym.Env):
             self.world = slot
             self._owns_world = False
             slot.set_track(self.base_track)
-        self._dirs32 = ray_directions(self.lidar_params).astype(np.float32)
+        self.lidar_directions = ray_directions(self.lidar_params).astype(np.float32)  # (R, 3) body frame
+        self.scan_noise = ScanNoise(self.lidar_params)  # this env's LiDAR noise stream
         self.steps_per_scan = self.lidar_params.steps_per_scan(p.world.control_hz)
         self._scan = None  # the latest LiDAR scan, held between scans of a LiDAR slower than the control rate
         self._lidar_clock = 0  # control steps since the env was made: the LiDAR keeps its phase across resets
@@ -157,7 +159,8 @@ class GateRaceEnv(gym.Env):
         self.reward_sums = dict.fromkeys(TERMS, 0.0)
         self.crash_cause = ""
         self._distance = self._gate_distance()
-        return self._observe(rng, self._info_base())
+        self.scan_noise.reseed(rng)
+        return self._observe(self._info_base())
 
     def _spawn(self, track: Track, rng: np.random.Generator) -> tuple[np.ndarray, float, int, bool]:
         p = self.params
@@ -275,13 +278,13 @@ class GateRaceEnv(gym.Env):
         scan at the same steps and the point-cloud chain runs on the whole batch at once."""
         return self._lidar_clock % self.steps_per_scan == 0
 
-    def finish_step(self, hits: tuple[np.ndarray, np.ndarray] | None = None):
+    def finish_step(self, scan: LidarScan | None = None):
         """The Gymnasium step's outputs ``(obs, reward, terminated, truncated, info)`` of the settled step.
 
-        ``hits``: this env's LiDAR ray hits (distances, labels) when the caller cast them in one batch with
-        other envs' (``RaceWorld.cast``, for the envs whose ``scan_due``); cast here otherwise."""
+        ``scan``: this env's new LiDAR scan when the caller cast and noised it in one batch with other envs'
+        (``scans_from_hits``, for the envs whose ``scan_due``); cast here otherwise."""
         reward, terminated, truncated, info = self._pending
-        obs, info = self._observe(self.np_random, info, hits)
+        obs, info = self._observe(info, scan)
         return obs, reward, terminated, truncated, info
 
     # ---- what outside code reads (evaluation, the teacher, the recorder, the dataset tool) ----------------
@@ -302,12 +305,14 @@ class GateRaceEnv(gym.Env):
         n = len(self.track.gates)
         return [self.track.gates[(self.progress.next_gate + k) % n] for k in range(self.params.observed_gates)]
 
-    def _observe(self, rng: np.random.Generator, info: dict, hits: tuple[np.ndarray, np.ndarray] | None = None):
+    def _observe(self, info: dict, scan: LidarScan | None = None):
         s = self.world.state(0)
         fresh = self.scan_due or self._scan is None
         if fresh:
-            dist, labels = self.world.cast()[:2] if hits is None else hits
-            self._scan = scan_from_hits(dist, labels, self._dirs32, self.lidar_params, rng)
+            if scan is None:
+                dist, labels = self.world.cast()[:2]
+                scan = scans_from_hits(dist[None], labels[None], self.lidar_directions, [self.scan_noise])[0]
+            self._scan = scan
         scan = self._scan
         state = state_vector(s, self.last_action, self.upcoming_gates(), self.params.state_frame)
         obs = {"lidar": {"points": scan.points, "mask": scan.mask.astype(np.int8)}, "state": state}

@@ -1,4 +1,4 @@
-"""Ray-cast LiDAR with a seedable noise model: the pattern, and a scan from its hits.
+"""Ray-cast LiDAR: the scan pattern, its rate, its noise parameters and the truth labels.
 
 ``RaceWorld.cast`` traces the pattern of every env's agent with PyBullet's ``rayTestBatch``. A scan is a
 fixed pattern of ``channels x rays_per_channel`` unit directions in the body frame, cast ``rate_hz`` times a second (by
@@ -14,7 +14,7 @@ default at every control step; a slower LiDAR holds its last scan in between, as
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -23,7 +23,8 @@ LABEL_NONE, LABEL_BACKGROUND, LABEL_GATE, LABEL_DRONE = -1, 0, 1, 2
 
 @dataclass
 class LidarNoiseParams:
-    """Range noise (Gaussian, m), dropout (a return lost) and spurious returns (a random range)."""
+    """Range noise (Gaussian, m), dropout (a return lost) and spurious returns (a range in front of the hit, or a
+    return on a ray that missed), the law of ``transforms.lidar_range_noise`` (applied in ``envs/lidar_scan.py``)."""
 
     enabled: bool = True
     range_sigma: float = 0.03
@@ -91,40 +92,3 @@ def ray_directions(params: LidarParams) -> np.ndarray:
         az = np.linspace(-fov / 2, fov / 2, params.rays_per_channel) if params.rays_per_channel > 1 else np.zeros(1)
     e, a = np.meshgrid(elev, az, indexing="ij")
     return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
-
-
-class LidarScan(NamedTuple):
-    points: np.ndarray  # (R, 3) float32, noisy, body frame
-    mask: np.ndarray  # (R,) bool
-    truth_points: np.ndarray  # (R, 3) float32, noise-free
-    truth_labels: np.ndarray  # (R,) int64
-
-
-def scan_from_hits(dist: np.ndarray, labels: np.ndarray, dirs32: np.ndarray, params: LidarParams,
-                   rng: np.random.Generator) -> LidarScan:
-    """One scan from one pose's ray hits (``RaceWorld.cast``: distances, ``inf`` for misses, and labels),
-    with the noise model drawn from ``rng``; ``dirs32`` the float32 ``ray_directions``."""
-    hit = np.isfinite(dist)
-    truth_points = dirs32 * np.where(hit, dist, 0.0).astype(np.float32)[:, None]
-    noisy, mask = apply_range_noise(dist, params, rng)
-    points = dirs32 * noisy.astype(np.float32)[:, None]
-    return LidarScan(points, mask, truth_points, labels)
-
-
-def apply_range_noise(dist: np.ndarray, params: LidarParams, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Noisy ranges (0 where no return) and the return mask, from true distances (``inf`` = miss)."""
-    noise = params.noise
-    hit = np.isfinite(dist)
-    if not noise.enabled:
-        return np.where(hit, dist, 0.0), hit
-    n = dist.shape[0]
-    noisy = dist + noise.range_sigma * rng.standard_normal(n)  # misses stay inf
-    u = rng.random(n)  # one draw decides both: u < dropout drops a return, u >= 1 - spurious adds one
-    mask = hit & (u >= noise.dropout)
-    spurious = u >= 1.0 - noise.spurious
-    if spurious.any():
-        k = int(spurious.sum())
-        noisy[spurious] = params.range_min + rng.random(k) * (params.range_max - params.range_min)
-        mask = mask | spurious
-    noisy = np.where(mask, np.clip(noisy, 0.0, params.range_max), 0.0)
-    return noisy, mask
