@@ -30,7 +30,7 @@ def test_cli_writes_the_format(cli_dataset):
     meta = read_meta(cli_dataset)
     rays = meta["rays"]
     assert meta["counts"] == {"train": 24, "val": 10} and meta["seed"] == 3
-    assert set(meta["label_histogram"]["train"]) == {"no_hit", "background", "gate", "drone"}
+    assert set(meta["label_histogram"]["train"]) == {"no_hit", "background", "gate", "drone", "obstacle"}
     assert sum(meta["label_histogram"]["train"].values()) == 24 * rays
     expected = {
         "points": ((rays, 3), torch.float32), "mask": ((rays,), torch.bool),

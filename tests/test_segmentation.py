@@ -236,7 +236,7 @@ def test_a_batch_of_simulated_scans_is_labelled_as_each_scan_alone():
 
 
 # ---- training -------------------------------------------------------------------------------------------
-def tiny_dataset(path, rays=256, counts=(24, 8)):
+def tiny_dataset(path, rays=256, counts=(24, 8), obstacle=False):
     """Ground plane (0), a box (1) and a small cluster (2) per scan, in the load_scans format."""
     from uav_torchrl.data.scans import ScanWriter
 
@@ -251,6 +251,9 @@ def tiny_dataset(path, rays=256, counts=(24, 8)):
                 lab[:96] = 1
                 p[96:112] = box + torch.tensor([0.0, 3.0, 0.5]) + torch.rand(16, 3, generator=g) * 0.3
                 lab[96:112] = 2
+                if obstacle:  # a pillar beside the box (truth label 3)
+                    p[112:160] = box + torch.tensor([1.0, -3.0, 0.0]) + torch.rand(48, 3, generator=g) * torch.tensor([0.6, 0.6, 3.0])
+                    lab[112:160] = 3
                 mask = torch.rand(rays, generator=g) < 0.95
                 lab = torch.where(mask, lab, -1)
                 p = torch.where(mask.unsqueeze(-1), p, 0.0)
@@ -300,6 +303,31 @@ def test_fine_tuning_with_a_frozen_encoder_keeps_the_encoder_file(tmp_path):
         train_segmentation(data, tmp_path / "bad", {**small, "init": str(tmp_path / "missing.pt")})
     with pytest.raises(FileNotFoundError, match="extra_train"):
         train_segmentation(data, tmp_path / "bad", {**small, "extra_train": [str(tmp_path / "nowhere")]})
+
+
+def test_an_obstacle_class_is_learned_from_a_three_class_init_and_scored_per_distance(tmp_path):
+    from uav_torchrl.models.segmentation_training import train_segmentation
+
+    plain, with_obstacles = tiny_dataset(tmp_path / "a"), tiny_dataset(tmp_path / "b", obstacle=True)
+    small = {"epochs": 1, "batch_size": 8, "num_points": 128, "voxel_size": 0.2, "widths": (16, 32, 64),
+             "head_widths": (32, 16)}
+    three = train_segmentation(plain, tmp_path / "three", small, seed=0)
+    assert "obstacle_iou" not in three and set(three["iou_by_distance"]["0-5 m"]) >= {"background", "gate", "drone"}
+    first = tmp_path / "three" / "segment.pt"
+    four = {**small, "epochs": 6, "lr": 3e-3, "init": str(first), "freeze_encoder": True,
+            "classes": ["background", "gate", "drone", "obstacle"]}
+    m = train_segmentation(with_obstacles, tmp_path / "four", four, seed=1)
+    assert m["val_points_per_class"]["obstacle"] > 0 and 0.0 < m["obstacle_iou"] <= 1.0
+    assert sum(b["points"]["obstacle"] for b in m["iou_by_distance"].values()) == m["val_points_per_class"]["obstacle"]
+    old = PointSegmentation(weights=first).model
+    new = PointSegmentation(weights=tmp_path / "four" / "segment.pt", keep_classes=(1, 2, 3)).model
+    assert new.num_classes == 4 and new.meta["classes"][3] == "obstacle"
+    assert all(torch.equal(old.encoder.state_dict()[k], v) for k, v in new.encoder.state_dict().items())
+    # the same data scored by a three-class net counts the obstacle as background (nothing to learn it from)
+    as_background = train_segmentation(with_obstacles, tmp_path / "bg", small, seed=0)
+    assert "obstacle" not in as_background["val_points_per_class"]
+    with pytest.raises(ValueError, match="classes must be the first 2 to 4 of"):
+        train_segmentation(plain, tmp_path / "bad", {**small, "classes": ["gate", "drone"]})
 
 
 def test_uav_pretrain_cli_lists_the_files_to_ship(tmp_path):

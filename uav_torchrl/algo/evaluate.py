@@ -41,9 +41,10 @@ class EpisodeResult:
     path: np.ndarray = field(repr=False)
     rival_path: np.ndarray = field(repr=False)
     track: Track = field(repr=False, default=None)
+    obstacles: tuple = field(repr=False, default=())  # the episode's layout (sim/obstacles.py)
 
     def to_json(self) -> dict:
-        out = {k: v for k, v in self.__dict__.items() if k not in ("path", "rival_path", "track")}
+        out = {k: v for k, v in self.__dict__.items() if k not in ("path", "rival_path", "track", "obstacles")}
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
 
 
@@ -87,6 +88,7 @@ def run_episode(env: GateRaceEnv, policy: Policy, seed: int, on_step: Callable[[
         path=np.asarray(path),
         rival_path=np.asarray(rival_path),
         track=unwrapped.track,
+        obstacles=unwrapped.obstacles,
     )
 
 
@@ -178,6 +180,7 @@ def _episode_result(race: GateRaceEnv, seed: int, steps: int, last, lap: float, 
         path=np.asarray(path),
         rival_path=np.asarray(rival_path),
         track=race.track,
+        obstacles=race.obstacles,
     )
 
 
@@ -209,7 +212,7 @@ def summarize(results: list[EpisodeResult], checkpoint: str, seed: int, baseline
         "completion_rate_ci95": list(wilson_interval(laps, n)),
         "gates_passed_mean": float(np.mean([r.gates_passed for r in results])),
         "collision_rate": sum(r.crashed for r in results) / n,
-        "collisions_by_cause": {c: sum(r.crash_cause == c for r in results) for c in ("gate", "ground", "drone")},
+        "collisions_by_cause": {c: sum(r.crash_cause == c for r in results) for c in ("gate", "ground", "drone", "obstacle")},
         "lost_rate": sum(r.lost for r in results) / n,
         "lap_time_median_s": lap,
         "baseline_lap_time_median_s": base,

@@ -23,8 +23,10 @@ def plot_topdown(
     field_size: tuple[float, float] = (105.0, 68.0),
     title: str = "",
     labels: Sequence[str] | None = None,
+    obstacles: Sequence = (),
 ) -> Path:
-    """Save a PNG: pitch outline, gates (bar across the opening, arrow = flight direction, index), paths."""
+    """Save a PNG: pitch outline, gates (bar across the opening, arrow = flight direction, index), the
+    obstacles' footprints (grey; a moving one's whole sweep, hatched), paths."""
     fig, ax = plt.subplots(figsize=(10, 6.8), dpi=110)
     fx, fy = field_size
     ax.add_patch(plt.Rectangle((-fx / 2, -fy / 2), fx, fy, fill=True, color="#e8f4e4", zorder=0))
@@ -36,6 +38,19 @@ def plot_topdown(
         ax.plot([a[0], b[0]], [a[1], b[1]], color="#d35400", lw=3, zorder=3)
         ax.arrow(g.x, g.y, 1.5 * g.normal[0], 1.5 * g.normal[1], head_width=0.6, color="#d35400", zorder=3)
         ax.annotate(str(i), (g.x, g.y), textcoords="offset points", xytext=(6, 6), fontsize=8, color="#7f3000")
+    for k, ob in enumerate(obstacles):
+        p0, p1, r = ob.footprint()
+        label = "obstacle" if k == 0 else None
+        if ob.moves:  # the sweep: a thick line as wide as the body, and the body where it starts
+            ax.plot([p0[0], p1[0]], [p0[1], p1[1]], color="#7f8c8d", lw=2, ls=":", zorder=2)
+            ax.add_patch(plt.Circle(tuple(ob.position(0.0)[:2]), r, color="#7f8c8d", alpha=0.8, zorder=2, label=label))
+        elif ob.shape == "pillar":
+            ax.add_patch(plt.Circle(tuple(p0), r, color="#7f8c8d", alpha=0.8, zorder=2, label=label))
+        else:
+            hx, hy = ob.half_extents[:2]
+            c, s = np.cos(ob.yaw), np.sin(ob.yaw)
+            corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]]) @ np.array([[c, s], [-s, c]]) + ob.centre[:2]
+            ax.add_patch(plt.Polygon(corners, color="#7f8c8d", alpha=0.8, zorder=2, label=label))
     sx, sy = track.start[:2]
     ax.plot(sx, sy, marker="s", color="black", zorder=4, label="start")
     for k, path in enumerate(paths):

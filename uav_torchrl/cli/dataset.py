@@ -24,7 +24,8 @@ from .schema import DatasetConfig, validate
 
 def make_dataset(cfg: DatasetConfig, out: Path, config: dict | None = None) -> dict:
     """Record the dataset described by ``cfg`` into ``out``; returns its meta dict."""
-    env_kwargs = {"env": cfg.env, "track": cfg.track, "lidar": cfg.lidar, "rival": cfg.rival, "reward": cfg.reward}
+    env_kwargs = {"env": cfg.env, "track": cfg.track, "lidar": cfg.lidar, "rival": cfg.rival, "reward": cfg.reward,
+                  "obstacles": cfg.obstacles}
     counts = {"train": cfg.train_scans, "val": cfg.val_scans}
     bar = tqdm(total=sum(counts.values()), desc="scans", unit="scan")
     start = time.perf_counter()

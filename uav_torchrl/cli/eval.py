@@ -50,7 +50,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     rival = to_dict(cfg.rival)
     if is_baseline:
         rival["enabled"] = rival["enabled"] and cfg.baseline.with_rival  # at the same limits: the same line
-        env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward)
+        env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward,
+                          obstacles=cfg.obstacles)
         policy = BaselinePolicy(env, cfg.baseline.planner(cfg.rival), tracking=cfg.baseline.tracking)
         unwrapped = env  # the planner flies the Gymnasium env, one episode at a time
     else:
@@ -84,6 +85,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
             if is_baseline:
                 def on_step(info):
                     rec.set_track(unwrapped.track)
+                    rec.set_obstacles(unwrapped.obstacles)
                     record_gym_step(rec, unwrapped, info)
 
                 result = run_episode(env, policy, seed, on_step=on_step)
@@ -95,6 +97,7 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
                     with torch.no_grad():
                         critic(td)  # the value estimate of every step goes into /rl/step
                     rec.set_track(unwrapped.track)
+                    rec.set_obstacles(unwrapped.obstacles)
                     rivals = [q[1] for q in quats] if len(quats[0]) > 1 else None
                     record_rollout(rec, td, [q[0] for q in quats], rivals)
 
@@ -130,7 +133,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         title = (f"{track.name}: {name}, {summary['completion_rate']:.0%} laps (95% CI {low:.0%}-{high:.0%})"
                  + (f", median lap {lap:.2f} s" if lap else ""))
         shown = [r for r in results if r.track == track]  # per-episode tracks: the last track's episodes
-        plot_topdown(track, [r.path for r in shown], out_dir / "topdown.png", [r.rival_path for r in shown], title=title)
+        plot_topdown(track, [r.path for r in shown], out_dir / "topdown.png", [r.rival_path for r in shown], title=title,
+                     obstacles=shown[-1].obstacles)
     env.close()
     return summary
 

@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..recording.mcap_reader import read_episode
 from ..analysis.plots import plot_topdown
+from ..sim.obstacles import obstacle_from_dict
 from ..sim.track import track_from_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .replay_schema import ReplayConfig, register
@@ -126,7 +127,9 @@ def replay(cfg: ReplayConfig, out_dir: Path) -> dict:
     rival = [ep["/rival/pose"]["position"]] if "/rival/pose" in ep else []
     lap = summary["lap_time_s"]
     title = f"{track.name}: {Path(cfg.path).name}, {summary['gates_passed']} gates" + (f", lap {lap:.2f} s" if lap else "")
-    summary["png"] = str(plot_topdown(track, [ep["/drone/pose"]["position"]], out_dir / "replay_topdown.png", rival, title=title))
+    obstacles = [obstacle_from_dict(o) for o in ep["obstacles"]]
+    summary["png"] = str(plot_topdown(track, [ep["/drone/pose"]["position"]], out_dir / "replay_topdown.png", rival,
+                                      title=title, obstacles=obstacles))
     if cfg.video:
         summary["video"] = str(write_video(ep, track, out_dir, cfg.video_fps, cfg.video_max_frames))
     summary["topics"] = ep["topics"]

@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from ..envs.config import EnvParams
 from ..envs.reward import RewardParams
 from ..sim.lidar import LidarParams
+from ..sim.obstacles import ObstacleParams
 from ..sim.rival import RivalParams
 
 
@@ -30,6 +31,7 @@ class TaskConfig:
     lidar: LidarParams = field(default_factory=LidarParams)
     rival: RivalParams = field(default_factory=RivalParams)
     reward: RewardParams = field(default_factory=RewardParams)
+    obstacles: ObstacleParams = field(default_factory=ObstacleParams)
 
 
 @dataclass

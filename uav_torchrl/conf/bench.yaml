@@ -6,6 +6,7 @@ defaults:
   - lidar: vlp16_front
   - rival: spline
   - reward: progress
+  - obstacles: none
   - transforms: full
   - _self_
 

@@ -7,6 +7,7 @@ defaults:
   - lidar: vlp16_front
   - rival: spline
   - reward: progress
+  - obstacles: none
   - _self_
 
 seed: 0

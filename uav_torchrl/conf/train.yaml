@@ -10,6 +10,7 @@ defaults:
   - lidar: vlp16_front
   - rival: spline
   - reward: progress
+  - obstacles: none
   - transforms: full
   - model: pointnet
   - algo: ppo

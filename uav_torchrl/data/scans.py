@@ -15,7 +15,7 @@ key                shape         dtype      meaning
 ``points``         (N, R, 3)     float32    noisy body-frame scan, metres; zeros where mask False
 ``mask``           (N, R)        bool       the ray returned a point
 ``truth_points``   (N, R, 3)     float32    noise-free body-frame points; zeros for no hit
-``truth_labels``   (N, R)        int64      0 background, 1 gate, 2 drone, -1 no hit
+``truth_labels``   (N, R)        int64      0 background, 1 gate, 2 drone, 3 obstacle, -1 no hit
 ``pose``           (N, 7)        float32    drone world position (3) + quaternion x, y, z, w (4)
 ``episode``        (N,)          int64      episode index, unique over both splits
 =================  ============  =========  ==================================================
@@ -42,7 +42,7 @@ from ..files.atomic import atomic_write_json
 
 FORMAT_VERSION = 1
 SPLITS = ("train", "val")
-NUM_LABELS = 3  # 0 background, 1 gate, 2 drone (-1 = no hit)
+NUM_LABELS = 4  # 0 background, 1 gate, 2 drone, 3 obstacle (-1 = no hit)
 
 
 def _spec(rays: int) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
@@ -109,7 +109,7 @@ class ScanWriter:
         self.filled[split] = i + 1
 
     def label_histogram(self) -> dict[str, dict[str, int]]:
-        names = ("no_hit", "background", "gate", "drone")
+        names = ("no_hit", "background", "gate", "drone", "obstacle")
         return {s: dict(zip(names, map(int, self.labels[s]))) for s in SPLITS}
 
     def close(self, meta: dict[str, Any]) -> Path:

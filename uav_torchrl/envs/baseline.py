@@ -14,7 +14,8 @@ TRACKING = ("time", "path")
 
 
 class BaselinePolicy:
-    """Spline planner as a policy for ``GateRaceEnv`` (privileged: it reads the simulator's state).
+    """Spline planner as a policy for ``GateRaceEnv`` (privileged: it reads the simulator's state and the
+    episode's obstacles, and flies around them).
 
     Call ``reset()`` after ``env.reset()``; ``__call__()`` returns the normalised action (4,) that makes
     the controller track the timed spline from the spawn point through the remaining gates. ``params``
@@ -37,7 +38,8 @@ class BaselinePolicy:
         env = self.env
         s = env.agent_state()
         rp = self.params if self.params is not None else env.rival_params
-        path = baseline_path(env.track, np.asarray(s.pos), s.yaw, env.params.laps, rp, first_gate=env.progress.next_gate)
+        path = baseline_path(env.track, np.asarray(s.pos), s.yaw, env.params.laps, rp, first_gate=env.progress.next_gate,
+                             obstacles=env.obstacles)
         self.pilot = SplinePilot(path, rp)
         self._index = 0
 

@@ -34,7 +34,7 @@ from .lidar_scan import LidarScan, scans_from_hits
 class GateRaceBatch:
     """``num_envs`` gate races in one world (see the module docstring).
 
-    In: ``num_envs`` and the ``GateRaceEnv`` arguments (``env, track, lidar, rival, reward``), shared by all
+    In: ``num_envs`` and the ``GateRaceEnv`` arguments (``env, track, lidar, rival, reward, obstacles``), shared by all
     envs. ``reset(seed, envs)`` resets the envs ``envs`` (default: all) and returns their ``(obs, info)``
     pairs; ``step(actions)`` takes (num_envs, 4) actions and returns a list of per-env
     ``(obs, reward, terminated, truncated, info)``, as ``GateRaceEnv.step`` does. ``envs[i]`` is env ``i``'s
@@ -42,7 +42,7 @@ class GateRaceBatch:
     """
 
     def __init__(self, num_envs: int, env: Any = None, track: Any = "soccer_easy", lidar: Any = None,
-                 rival: Any = None, reward: Any = None):
+                 rival: Any = None, reward: Any = None, obstacles: Any = None):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         params = build(EnvParams, env, "env")
@@ -55,7 +55,8 @@ class GateRaceBatch:
         reach = extent + params.max_distance + lidar_params.range_max + params.gate_jitter.position_m + 10.0
         self.world = RaceWorld(params.world, params.drone, params.controller, lidar_params, first_track,
                                rival_params.enabled, num_envs=int(num_envs), spacing=2.0 * reach)
-        self.envs = [GateRaceEnv(env, track, lidar, rival, reward, slot=self.world.slot(i)) for i in range(num_envs)]
+        self.envs = [GateRaceEnv(env, track, lidar, rival, reward, slot=self.world.slot(i), obstacles=obstacles)
+                     for i in range(num_envs)]
         self.num_envs = int(num_envs)
         self._rngs = None
 

@@ -14,14 +14,14 @@ Reward (``conf/reward/``, each term in ``info["reward_terms"]``, episode sums in
     progress (decrease of the L2 distance to the next gate centre), gate_pass, gate_potential (near the
     frame), crash, lost, time, smoothness.
 Termination
-    crash (contact with a gate, the rival, or the ground after take-off), lost (farther than
+    crash (contact with a gate, the rival, an obstacle, or the ground after take-off), lost (farther than
     ``env.max_distance`` from the next gate), ``env.laps`` laps complete. Truncation: ``env.time_limit_s``
     of sim time (300 s, the paper's timer) or ``env.max_steps``.
 Info (every step)
-    ``truth_points`` (R, 3), ``truth_labels`` (R,) (0 background, 1 gate, 2 drone, -1 no hit),
+    ``truth_points`` (R, 3), ``truth_labels`` (R,) (0 background, 1 gate, 2 drone, 3 obstacle, -1 no hit),
     ``scan_fresh`` (the LiDAR scanned at this step; with ``lidar.rate_hz`` below the control rate the
     observation holds the last scan, in the body frame of the pose it was cast from, between scans),
-    ``gates_passed``, ``next_gate``, ``crashed``, ``crash_cause`` ("", "gate", "ground", "drone"), ``lost``,
+    ``gates_passed``, ``next_gate``, ``crashed``, ``crash_cause`` ("", "gate", "ground", "drone", "obstacle"), ``lost``,
     ``completed`` (all ``env.laps`` laps flown without crash or loss),
     ``sim_time_s``, ``position`` (world), the reward terms; ``lap_time_s`` only at the step a lap completes;
     with a rival ``rival_position``, ``rival_gates_passed`` and, once it has a lap, ``rival_lap_time_s``.
@@ -41,6 +41,8 @@ Config (``conf/env/race.yaml`` unless noted; defaults)
     ``lidar.*`` (``conf/lidar/``)           16 x 48 rays, 90 deg, 0.3-40 m, noise on, a scan per step
     ``rival.*`` (``conf/rival/``)           spline baseline at 10 m/s, 5 m/s^2; ``rival=none``
     ``reward.*`` (``conf/reward/``)         term weights
+    ``obstacles.*`` (``conf/obstacles/``)   ``none`` | ``static`` | ``dynamic``: bodies on the legs of the lap,
+                                            drawn per episode, seen only by the LiDAR (``sim/obstacles.py``)
     ======================================  =======================================================
 """
 
@@ -54,7 +56,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ..params import build
-from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LidarParams, ray_directions
+from ..sim.lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LABEL_OBSTACLE, LidarParams, ray_directions
+from ..sim.obstacles import Obstacle, ObstacleParams, draw_layout
 from ..sim.quadrotor import DroneState
 from ..sim.race import RaceProgress
 from ..sim.rival import RivalParams
@@ -68,7 +71,7 @@ from .lidar_scan import LidarScan, ScanNoise, scans_from_hits
 from .observation import state_vector
 from .reward import TERMS, RewardParams, frame_proximity, reward_terms
 
-CRASH_CAUSES = {LABEL_GATE: "gate", LABEL_DRONE: "drone", LABEL_BACKGROUND: "ground"}
+CRASH_CAUSES = {LABEL_GATE: "gate", LABEL_DRONE: "drone", LABEL_BACKGROUND: "ground", LABEL_OBSTACLE: "obstacle"}
 
 
 class GateRaceEnv(gym.Env):
@@ -87,16 +90,17 @@ class GateRaceEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, env: Any = None, track: Any = "soccer_easy", lidar: Any = None, rival: Any = None, reward: Any = None,
-                 slot: WorldSlot | None = None):
+                 slot: WorldSlot | None = None, obstacles: Any = None):
         self.params = build(EnvParams, env, "env")
         self.lidar_params = build(LidarParams, lidar, "lidar")
         self.rival_params = build(RivalParams, rival, "rival")
         self.reward_params = build(RewardParams, reward, "reward")
+        self.obstacle_params = build(ObstacleParams, obstacles, "obstacles")
         self.tracks = TrackSource(track, self.params.track_file)
         self.base_track = self.tracks.track(np.random.default_rng(0))
         p = self.params
         fixed = (self.tracks.fixed is not None and p.gate_jitter.position_m == 0 and p.gate_jitter.yaw_deg == 0
-                 and not p.world.wind.enabled)  # then the rival's flight is the same in every episode
+                 and not p.world.wind.enabled and not self.obstacle_params.enabled)  # then the rival's flight is the same in every episode
         self.rival = Rival(self.rival_params, p.world, p.drone, p.controller, fixed) if self.rival_params.enabled else None
         if slot is None:
             self.world = RaceWorld(p.world, p.drone, p.controller, self.lidar_params, self.base_track,
@@ -146,11 +150,13 @@ class GateRaceEnv(gym.Env):
         self.world.unpark_all()
         self.world.reset_wind(rng)
         pos, yaw, next_gate, airborne = self._spawn(track, rng)
+        if self.obstacle_params.enabled or self.world.obstacles:  # kind none draws nothing: the streams stay
+            self.world.set_obstacles(draw_layout(track, self.obstacle_params, rng, keep_clear=(pos, track.start[:3])))
         self.world.reset_drone(0, pos, yaw, spinning=airborne)
         self.progress = RaceProgress(track, p.laps, self.physics_dt)
         self.progress.reset(next_gate)
         if self.rival is not None:
-            start, yaw = self.rival.reset(track)
+            start, yaw = self.rival.reset(track, self.world.obstacles)
             self.world.reset_drone(1, start, yaw, spinning=start[2] > 0.3)
         self.t = 0.0
         self.steps = 0
@@ -291,6 +297,15 @@ class GateRaceEnv(gym.Env):
     def agent_state(self) -> DroneState:
         """The agent drone's state in this race's frame (position, quaternion, rotation, velocities)."""
         return self.world.state(0)
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """This episode's obstacles (``sim/obstacles.py``; never in the observation but through the LiDAR)."""
+        return self.world.obstacles
+
+    def obstacle_positions(self) -> np.ndarray:
+        """(M, 3) where the obstacles are now, in this race's frame."""
+        return self.world.obstacle_positions()
 
     def rival_state(self) -> DroneState | None:
         """The rival's state (``None`` without a rival)."""

@@ -21,7 +21,7 @@ from ..workers import die_with_parent
 from .gate_race import GateRaceEnv
 from .native import GateRaceTorchEnv, info_specs, info_tensors
 
-ENV_SECTIONS = ("env", "track", "lidar", "rival", "reward")
+ENV_SECTIONS = ("env", "track", "lidar", "rival", "reward", "obstacles")
 BACKENDS = ("native", "gym")
 
 
@@ -35,7 +35,8 @@ def plain(cfg: Any) -> Any:
 
 
 def env_sections(cfg: Mapping) -> dict:
-    """The parts of a run config that build ``GateRaceEnv`` (``env, track, lidar, rival, reward``)."""
+    """The parts of a run config that build ``GateRaceEnv`` (``env, track, lidar, rival, reward, obstacles``; a
+    config saved before obstacles existed has none)."""
     cfg = plain(cfg)
     return {k: cfg[k] for k in ENV_SECTIONS if k in cfg and cfg[k] is not None}
 

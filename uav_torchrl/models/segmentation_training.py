@@ -1,4 +1,5 @@
-"""Train the PointNet segmentation net (background / gate / drone) on recorded scans; IoU metrics.
+"""Train the PointNet segmentation net (background / gate / drone, and obstacle with ``classes``) on recorded
+scans; IoU metrics, also per distance bin.
 
 Preprocessing is what ``PointSegmentation`` sees in the pipeline: ``VoxelDownsample`` of the NOISY scan
 to ``num_points`` centroids (grid origin (0, 0, 0), ``subsample="random"``).
@@ -62,9 +63,14 @@ DEFAULTS = {
     "screen_recall": 0.999,  # the screen's threshold keeps this share of the training gate/drone points
     "screen_pos_weight": 10.0,  # BCE weight of gate/drone points in the screen's loss
     "freeze_encoder": False,  # keep the PointNet encoder fixed: pointnet_encoder.pt stays the same file
+    # the classes, in truth-label order (sim/lidar.py); a truth label beyond them counts as background.
+    # ["background", "gate", "drone", "obstacle"] learns the obstacles' own class (obstacles=static|dynamic data)
+    "classes": SEGMENT_CLASSES,
 }
 CLASSES = SEGMENT_CLASSES
 NUM_CLASSES = len(CLASSES)
+ALL_CLASSES = ("background", "gate", "drone", "obstacle")  # the truth labels 0..3 of sim/lidar.py
+DISTANCE_BINS_M = (0.0, 5.0, 10.0, 20.0, 40.0)  # the per-distance IoU's bins (range of the downsampled point)
 
 
 def _load(data_dir: Path, split: str):
@@ -73,10 +79,11 @@ def _load(data_dir: Path, split: str):
     return load_scans(data_dir, split)
 
 
-def point_labels(points, mask, truth_points, truth_labels, spurious_m: float) -> torch.Tensor:
-    """(B, R) labels of the noisy returns: 0/1/2, background for spurious returns, -1 where mask is False."""
+def point_labels(points, mask, truth_points, truth_labels, spurious_m: float, num_classes: int = NUM_CLASSES) -> torch.Tensor:
+    """(B, R) labels of the noisy returns: the truth label, background (0) for spurious returns and for
+    labels beyond ``num_classes`` (an obstacle for a net without that class), -1 where mask is False."""
     far = (points - truth_points).norm(dim=-1) > spurious_m
-    lab = torch.where((truth_labels < 0) | far, 0, truth_labels)
+    lab = torch.where((truth_labels < 0) | (truth_labels >= num_classes) | far, 0, truth_labels)
     return torch.where(mask, lab, -1)
 
 
@@ -97,22 +104,26 @@ def voxel_labels(points, labels, centroids, cmask, voxel_size: float) -> torch.T
 
     pk = keys(cp)[valid]
     ukey, inv = torch.unique(pk, return_inverse=True)
-    counts = torch.zeros(ukey.numel(), NUM_CLASSES).index_add_(0, inv, F.one_hot(labels[valid], NUM_CLASSES).float())
-    major = (counts + torch.tensor([0.0, 0.1, 0.2])).argmax(dim=1)  # ties -> rarer class
+    num_classes = max(NUM_CLASSES, int(labels.max()) + 1 if labels.numel() else 0)
+    counts = torch.zeros(ukey.numel(), num_classes).index_add_(0, inv, F.one_hot(labels[valid], num_classes).float())
+    rarer = torch.tensor([0.0, 0.1, 0.3, 0.2, 0.4, 0.5][:num_classes])  # ties -> the rarer class: drone > obstacle > gate
+    major = (counts + rarer).argmax(dim=1)
     ck = keys(cc)
     pos = torch.searchsorted(ukey, ck.reshape(-1)).clamp_max(ukey.numel() - 1).view_as(ck)
     hit = (ukey[pos] == ck) & cmask
     return torch.where(hit, major[pos], -1)
 
 
-def prepare_split(scans, num_points: int, voxel_size: float, spurious_m: float = 0.3, limit=None, chunk: int = 256):
-    """Downsampled clouds and voxel labels of a split: ``(points (N,M,3), mask (N,M), labels (N,M))``."""
+def prepare_split(scans, num_points: int, voxel_size: float, spurious_m: float = 0.3, limit=None, chunk: int = 256,
+                  num_classes: int = NUM_CLASSES):
+    """Downsampled clouds and voxel labels (of ``num_classes`` classes) of a split: ``(points (N,M,3), mask
+    (N,M), labels (N,M))``."""
     n = len(scans) if limit is None else min(len(scans), int(limit))
     pts, msk, lab = [], [], []
     for i in range(0, n, chunk):
         s = scans[i : min(n, i + chunk)]
         p, m = s["points"].clone(), s["mask"].clone()
-        plab = point_labels(p, m, s["truth_points"], s["truth_labels"], spurious_m)
+        plab = point_labels(p, m, s["truth_points"], s["truth_labels"], spurious_m, num_classes)
         c, cm = voxel_downsample(p, m, voxel_size, num_points, subsample="random", seed=0)
         pts.append(c)
         msk.append(cm)
@@ -143,11 +154,21 @@ def predict(model: PointSegNet, points, mask, batch_size: int = 256) -> torch.Te
     return torch.cat(out) if out else torch.zeros(0, points.shape[1], dtype=torch.long)
 
 
-def evaluate(model, points, mask, labels) -> dict:
+def evaluate(model, points, mask, labels, classes=CLASSES) -> dict:
+    """Held-out IoU per class (pooled over all scans), their mean, and per class and distance bin
+    (``iou_by_distance``: bin label -> class -> IoU, the range of the downsampled point from the sensor)."""
     pred = predict(model, points, mask)
-    ious = iou_from_confusion(confusion(pred, torch.where(mask, labels, -1)))
-    res = {f"{c}_iou": v for c, v in zip(CLASSES, ious)}
+    target = torch.where(mask, labels, -1)
+    ious = iou_from_confusion(confusion(pred, target, len(classes)))
+    res = {f"{c}_iou": v for c, v in zip(classes, ious)}
     res["miou"] = sum(ious) / len(ious)
+    rng = points.norm(dim=-1)
+    res["iou_by_distance"] = {}
+    for lo, hi in zip(DISTANCE_BINS_M[:-1], DISTANCE_BINS_M[1:]):
+        inside = (rng >= lo) & (rng < hi)
+        conf = confusion(pred[inside], target[inside], len(classes))
+        res["iou_by_distance"][f"{lo:g}-{hi:g} m"] = {
+            c: v for c, v in zip(classes, iou_from_confusion(conf))} | {"points": {c: int(conf[k].sum()) for k, c in enumerate(classes)}}
     return res
 
 
@@ -160,8 +181,8 @@ def ground_removal_iou(points, mask, labels, distance_threshold: float = 0.1, ch
     return {"background_iou": ious[0], "object_iou": ious[1]}
 
 
-def _class_weights(labels: torch.Tensor, power: float) -> torch.Tensor:
-    counts = torch.bincount(labels[labels >= 0], minlength=NUM_CLASSES).double().clamp_min(1)
+def _class_weights(labels: torch.Tensor, power: float, num_classes: int = NUM_CLASSES) -> torch.Tensor:
+    counts = torch.bincount(labels[labels >= 0], minlength=num_classes).double().clamp_min(1)
     w = (counts / counts.sum()) ** (-power)
     return (w / w.mean()).float()
 
@@ -219,14 +240,20 @@ def _initial_model(p: dict) -> PointSegNet:
     whose shapes still fit are copied (a new global layer re-learns ``global_proj``; a screen starts fresh).
     """
     arch = {k: p[k] for k in ("global_layer", "screen_width") if p[k] is not None}
+    num_classes = len(p["classes"])
     if p["init"] is None:
-        model = PointSegNet(PointNetEncoder(widths=tuple(p["widths"])), tuple(p["head_widths"]), NUM_CLASSES,
+        model = PointSegNet(PointNetEncoder(widths=tuple(p["widths"])), tuple(p["head_widths"]), num_classes,
                             moments=tuple(p["moments"]), **arch)
     else:
         base = load_segmentation_model(p["init"])
-        model = PointSegNet.from_config({**base.config(), **arch})
+        model = PointSegNet.from_config({**base.config(), **arch, "num_classes": num_classes})
         own = model.state_dict()
         fits = {k: v for k, v in base.state_dict().items() if k in own and own[k].shape == v.shape}
+        for k in ("out.weight", "out.bias"):  # a new class: the init's classes keep their rows, the new one starts at 0
+            if k in own and k not in fits and base.state_dict()[k].shape[0] < own[k].shape[0]:
+                rows = torch.zeros_like(own[k])
+                rows[: base.state_dict()[k].shape[0]] = base.state_dict()[k]
+                fits[k] = rows
         model.load_state_dict(fits, strict=False)
     if p["freeze_encoder"]:
         model.encoder.requires_grad_(False)
@@ -246,6 +273,11 @@ def train_segmentation(data_dir: Path, out_dir: Path, params: dict | None = None
     if unknown:
         raise ValueError(f"unknown segmentation params {sorted(unknown)}; known: {sorted(DEFAULTS)}")
     p = {**DEFAULTS, **(params or {})}
+    classes = tuple(p["classes"])
+    if not 2 <= len(classes) <= len(ALL_CLASSES) or classes != ALL_CLASSES[:len(classes)]:
+        raise ValueError(f"classes must be the first 2 to {len(ALL_CLASSES)} of {list(ALL_CLASSES)} (the truth "
+                         f"labels' order), got {list(classes)}")
+    p["classes"] = classes
     data_dir, out_dir = Path(data_dir), Path(out_dir)
     old_threads = torch.get_num_threads()
     torch.set_num_threads(int(p["threads"]))
@@ -271,13 +303,15 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
             read_meta(extra)
         except FileNotFoundError as err:
             raise FileNotFoundError(f"extra_train: {err}") from None
-    parts = [prepare_split(_load(d, "train"), m, vs, p["spurious_m"], p["max_train"])
+    classes = p["classes"]
+    k = len(classes)
+    parts = [prepare_split(_load(d, "train"), m, vs, p["spurious_m"], p["max_train"], num_classes=k)
              for d in [data_dir, *map(Path, p["extra_train"])]]
     xt, mt, yt = (torch.cat(t) for t in zip(*parts))
-    xv, mv, yv = prepare_split(_load(data_dir, "val"), m, vs, p["spurious_m"], p["max_val"])
+    xv, mv, yv = prepare_split(_load(data_dir, "val"), m, vs, p["spurious_m"], p["max_val"], num_classes=k)
     t_prep = time.perf_counter() - t0
     yt = torch.where(mt, yt, -1)
-    weights = _class_weights(yt, float(p["class_weight_power"]))
+    weights = _class_weights(yt, float(p["class_weight_power"]), k)
     opt = torch.optim.Adam([q for q in model.parameters() if q.requires_grad], lr=float(p["lr"]))
     has_drone = (yt == 2).any(dim=1)
     order = torch.cat([torch.arange(len(xt))] + [torch.nonzero(has_drone).squeeze(1)] * (repeat - 1))
@@ -295,7 +329,7 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
             x = _augment(xt[idx], float(p["augment_yaw_deg"]), float(p["augment_tilt_deg"]), gen)
             out = model.outputs(x, mt[idx])
             target = yt[idx].reshape(-1)
-            loss = F.cross_entropy(out["logits"].reshape(-1, NUM_CLASSES), target, weight=weights, ignore_index=-1)
+            loss = F.cross_entropy(out["logits"].reshape(-1, k), target, weight=weights, ignore_index=-1)
             if out["screen"] is not None:
                 loss = loss + _screen_loss(out["screen"].reshape(-1), target, float(p["screen_pos_weight"]))
             opt.zero_grad(set_to_none=True)
@@ -312,7 +346,7 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
 
     if model.screen_width:
         model.screen_threshold = screen_threshold(model, xt, mt, yt, float(p["screen_recall"]))
-    metrics = evaluate(model, xv, mv, yv)
+    metrics = evaluate(model, xv, mv, yv, classes)
     if model.screen_width:
         metrics["screen"] = screen_stats(model, xv, mv, yv)
     metrics["ground_removal"] = ground_removal_iou(xv, mv, yv)
@@ -323,7 +357,7 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
         n_train=len(xt),
         scans_per_epoch=n,
         n_val=len(xv),
-        val_points_per_class={c: int((yv[mv] == k).sum()) for k, c in enumerate(CLASSES)},
+        val_points_per_class={c: int((yv[mv] == i).sum()) for i, c in enumerate(classes)},
         params={k: (list(v) if isinstance(v, tuple) else v) for k, v in p.items()},
         seed=seed,
         prepare_s=round(t_prep, 2),
@@ -332,7 +366,9 @@ def _train(data_dir: Path, out_dir: Path, p: dict, seed: int) -> dict:
     model.eval()
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = {"voxel_size": vs, "num_points": m, "subsample": "random", "origin": [0.0, 0.0, 0.0], "seed": seed,
-            "classes": list(CLASSES), "gate_iou": metrics["gate_iou"], "drone_iou": metrics["drone_iou"]}
+            "classes": list(classes), "gate_iou": metrics["gate_iou"], "drone_iou": metrics["drone_iou"]}
+    if "obstacle" in classes:
+        meta["obstacle_iou"] = metrics["obstacle_iou"]
     metrics["files"] = [str(save_weights(model, "segment", out_dir / SEGMENT_FILE, meta))]
     if not p["freeze_encoder"]:  # a frozen encoder is the init's: its file (and digest) must stay the one shipped
         metrics["files"].append(str(save_weights(model.encoder, "pointnet_encoder", out_dir / ENCODER_FILE, meta)))

@@ -148,7 +148,8 @@ def _gates(msgs) -> dict:
 def read_episode(path: str | Path, recover: bool = False) -> dict:
     """An episode file as arrays per topic.
 
-    Out: ``{"metadata": {name: {key: str}}, "config": dict|None, "track": dict|None, "topics": {topic: count},
+    Out: ``{"metadata": {name: {key: str}}, "config": dict|None, "track": dict|None, "obstacles": [dict]
+    (``obstacle_to_dict``; empty without obstacles), "topics": {topic: count},
     "/tf": {child: {t, parent, translation (T,3), rotation (T,4) xyzw}}, "/drone/pose" and "/rival/pose":
     {t (T,), position (T,3), orientation (T,4)}, "/lidar/<name>": {t, points: [ (N_i,3) ], labels: [...]
     (segmented)}, "/gates": {gates: [dict], t, next}, "/rl/step": {t, step, action (T,4), reward,
@@ -166,6 +167,7 @@ def read_episode(path: str | Path, recover: bool = False) -> dict:
     episode = metadata.get("episode", {})
     out["config"] = json.loads(episode["config"]) if "config" in episode else None
     out["track"] = json.loads(metadata["track"]["json"]) if "track" in metadata else None
+    out["obstacles"] = json.loads(metadata["obstacles"]["json"]) if "obstacles" in metadata else []
     for topic, msgs in decoded.items():
         if topic == "/tf":
             out[topic] = _tf(msgs)

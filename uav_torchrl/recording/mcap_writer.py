@@ -13,12 +13,15 @@ topic                   schema                      content
 ``/lidar/denoised``     foxglove.PointCloud         when given
 ``/lidar/segmented``    foxglove.PointCloud         x y z float32 + ``label`` int32 (0 bg, 1 gate, 2 drone)
 ``/gates``              foxglove.SceneUpdate        4 cube bars per gate at t0; the next gate re-coloured
+``/obstacles``          foxglove.SceneUpdate        the episode's obstacles at t0 (a cube, cylinder or sphere
+                                                    each); a moving one again at every step
 ``/rl/step``            JSON                        step, action, reward terms, value, next gate
 ``/rl/episode``         JSON                        summary at close (return, gates, lap time, crash cause)
 ======================  ==========================  ====================================================
 
 MCAP metadata records: ``episode`` (seed, checkpoint, git commit, config JSON, ...), ``track`` (the track
-as JSON, so a replay can rebuild it) and, at close, ``summary``.
+as JSON, so a replay can rebuild it), ``obstacles`` (the layout as JSON, when the episode has obstacles) and,
+at close, ``summary``.
 
 Files are written to ``<path>.part`` and renamed to ``<path>`` by ``close``; an existing ``<path>`` is
 never overwritten (``FileExistsError``). While a recorder is open, SIGINT and SIGTERM close every open
@@ -43,6 +46,7 @@ from foxglove.channels import FrameTransformChannel, PointCloudChannel, PoseInFr
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from ..signals import close_on_signals, release_signals
+from ..sim.obstacles import obstacle_to_dict
 
 CLOUD_TOPICS = ("raw", "downsampled", "denoised", "segmented")
 GATE_COLOUR = (0.83, 0.33, 0.0, 0.9)
@@ -127,6 +131,25 @@ def gate_entity(index: int, gate, bar_width: float, highlighted: bool, t_ns: int
     return fm.SceneEntity(timestamp=_stamp(t_ns), frame_id="world", id=f"gate_{index}", metadata=kv, cubes=cubes)
 
 
+OBSTACLE_COLOUR = (0.45, 0.45, 0.5, 0.9)
+
+
+def obstacle_entity(index: int, obstacle, t_s: float = 0.0) -> fm.SceneEntity:
+    """A SceneEntity ``obstacle_<index>`` in ``world`` where ``obstacle`` is at sim time ``t_s``."""
+    r, g, b, a = OBSTACLE_COLOUR
+    colour = fm.Color(r=r, g=g, b=b, a=a)
+    pose = fm.Pose(position=_vec(obstacle.position(t_s)), orientation=_yaw_quat(math.degrees(obstacle.yaw)))
+    size = _vec(2 * np.asarray(obstacle.half_extents, float))
+    shapes: dict[str, list] = {"cubes": [], "cylinders": [], "spheres": []}
+    kind = {"pillar": "cylinders", "sphere": "spheres"}.get(obstacle.shape, "cubes")
+    primitive = {"cubes": fm.CubePrimitive, "cylinders": fm.CylinderPrimitive, "spheres": fm.SpherePrimitive}[kind]
+    if kind == "cylinders":
+        shapes[kind].append(primitive(pose=pose, size=size, bottom_scale=1.0, top_scale=1.0, color=colour))
+    else:
+        shapes[kind].append(primitive(pose=pose, size=size, color=colour))
+    return fm.SceneEntity(timestamp=_stamp(_ns(t_s)), frame_id="world", id=f"obstacle_{index}", **shapes)
+
+
 def _rot(yaw_deg: float) -> np.ndarray:
     c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -176,6 +199,9 @@ class EpisodeRecorder:
         self._pose = {"drone": PoseInFrameChannel("/drone/pose", context=ctx)}
         self._clouds: dict[str, PointCloudChannel] = {}
         self._gates = SceneUpdateChannel("/gates", context=ctx)
+        self._obstacle_channel = SceneUpdateChannel("/obstacles", context=ctx)
+        self.obstacles: tuple | None = None
+        self._moving: list[tuple[int, object]] = []
         self._step = Channel("/rl/step", schema=STEP_SCHEMA, context=ctx)
         self._episode = Channel("/rl/episode", schema=EPISODE_SCHEMA, context=ctx)
         meta = {k: (v if isinstance(v, str) else json.dumps(_jsonable(v))) for k, v in (metadata or {}).items()}
@@ -194,6 +220,16 @@ class EpisodeRecorder:
         self._writer.write_metadata("track", {"json": json.dumps(track_to_dict(track)), "bar_width": repr(self._bar_width)})
         ents = [gate_entity(i, g, self._bar_width, False) for i, g in enumerate(track.gates)]
         self._gates.log(fm.SceneUpdate(entities=ents), log_time=0)
+
+    def set_obstacles(self, layout) -> None:
+        """Log the episode's obstacles (``sim/obstacles.py``; once, at t0) and the ``obstacles`` metadata."""
+        if self.obstacles is not None or not layout:
+            return
+        self.obstacles = tuple(layout)
+        self._writer.write_metadata("obstacles", {"json": json.dumps([obstacle_to_dict(ob) for ob in layout])})
+        self._obstacle_channel.log(fm.SceneUpdate(entities=[obstacle_entity(i, ob) for i, ob in enumerate(layout)]),
+                                   log_time=0)
+        self._moving = [(i, ob) for i, ob in enumerate(layout) if ob.moves]
 
     # ---- per step ----------------------------------------------------------------------------------
     def _cloud(self, name: str, points: np.ndarray, labels: np.ndarray | None, ns: int, stamp) -> None:
@@ -236,6 +272,9 @@ class EpisodeRecorder:
                 raise ValueError(f"unknown cloud {name!r}; expected one of {CLOUD_TOPICS}")
             points, labels = cloud if isinstance(cloud, tuple) else (cloud, None)
             self._cloud(name, points, labels, ns, stamp)
+        if self._moving:
+            self._obstacle_channel.log(fm.SceneUpdate(entities=[obstacle_entity(i, ob, t_s) for i, ob in self._moving]),
+                                       log_time=ns)
         if self._track is not None and next_gate != self._next_gate:
             changed = {next_gate} | ({self._next_gate} if self._next_gate is not None else set())
             gates = self._track.gates

@@ -63,6 +63,7 @@ class RecordEpisodes(gym.Wrapper):
             env = self.env.unwrapped
             self.recorder = EpisodeRecorder(claim_episode_path(self.out_dir), {**self.metadata, "episode": self.episode},
                                             track=env.track, bar_width=env.params.world.gate_bar_width)
+            self.recorder.set_obstacles(env.obstacles)
         return obs, info
 
     def step(self, action):

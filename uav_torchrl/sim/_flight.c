@@ -131,3 +131,26 @@ void quat_to_rot(int64_t m, const int64_t *idx, const double *state, double *rot
         r[6] = xz - wy; r[7] = yz + wx; r[8] = 1.0 - (xx + yy);
     }
 }
+
+/* The baseline planner's speed profile (sim/rival.py, TimedPath): v (n,) starts as the curvature- and
+ * cap-limited speeds; a forward pass limits acceleration and a backward pass braking, each by the
+ * tangential budget left beside the lateral acceleration v^2 * curvature. The same operations, in the same
+ * order, as the Python loops it replaces. */
+static double tangential_budget(double speed, double curvature, double max_accel) {
+    double lateral = speed * speed * curvature;
+    double r = lateral / max_accel;
+    if (r > 1.0) r = 1.0;
+    double left = 1.0 - r * r;
+    return max_accel * sqrt(left > 0.0 ? left : 0.0) + 1e-3;
+}
+
+void speed_profile(int64_t n, double *v, const double *ds, const double *curvature, double max_accel) {
+    for (int64_t i = 0; i < n - 1; i++) {
+        double reach = sqrt(v[i] * v[i] + 2 * tangential_budget(v[i], curvature[i], max_accel) * ds[i]);
+        if (reach < v[i + 1]) v[i + 1] = reach;
+    }
+    for (int64_t i = n - 2; i >= 0; i--) {
+        double reach = sqrt(v[i + 1] * v[i + 1] + 2 * tangential_budget(v[i + 1], curvature[i + 1], max_accel) * ds[i]);
+        if (reach < v[i]) v[i] = reach;
+    }
+}

@@ -8,7 +8,7 @@ default at every control step; a slower LiDAR holds its last scan in between, as
 - ``points`` (R, 3) float32 body-frame points with noise, zeros where there is no return;
 - ``mask`` (R,) bool, the ray returned something;
 - ``truth_points`` (R, 3) the noise-free hit points (zeros for misses) and ``truth_labels`` (R,) int64
-  from the body each ray hit: 0 background, 1 gate, 2 drone, -1 no hit.
+  from the body each ray hit: 0 background, 1 gate, 2 drone, 3 obstacle (``sim/obstacles.py``), -1 no hit.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Optional
 
 import numpy as np
 
-LABEL_NONE, LABEL_BACKGROUND, LABEL_GATE, LABEL_DRONE = -1, 0, 1, 2
+LABEL_NONE, LABEL_BACKGROUND, LABEL_GATE, LABEL_DRONE, LABEL_OBSTACLE = -1, 0, 1, 2, 3
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""The flight stack in C (``_flight.c``): controller, motors and rotor wrench of every flown drone in one call.
+"""The flight stack in C (``_flight.c``): controller, motors and rotor wrench of every flown drone in one call;
+and the baseline planner's speed profile (two sequential passes over a path's samples).
 
 At 240 Hz the controller and motors run 12 times per control step for every drone. As numpy operations on
 arrays of a few drones they cost ~150 small operations at ~1-6 us each, more than the old per-drone
@@ -27,6 +28,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.flight_step.restype = None
     lib.quat_to_rot.argtypes = [i64, ptr, ptr, ptr]
     lib.quat_to_rot.restype = None
+    lib.speed_profile.argtypes = [i64, ptr, ptr, ptr, ctypes.c_double]
+    lib.speed_profile.restype = None
 
 
 FLIGHT = NativeLibrary(Path(__file__).with_name("_flight.c"), _declare, "uav_torchrl.sim")
@@ -76,3 +79,17 @@ class FlightKernel:
     def rotations(self, bound: tuple) -> None:
         """``rot[idx] = `` the rotation matrices of the quaternions in ``state[idx]`` for the drones of ``bind``."""
         self.lib.quat_to_rot(len(bound[0]), bound[2], *self._rot_args)
+
+
+def speed_profile(v: np.ndarray, ds: np.ndarray, curvature: np.ndarray, max_accel: float) -> bool:
+    """The planner's forward (acceleration) and backward (braking) passes over ``v`` in place, in C
+    (``TimedPath``); False where the library is not available (the caller runs its Python loops)."""
+    lib = FLIGHT.get()
+    if lib is None:
+        return False
+    arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (ds, curvature)]
+    if v.dtype != np.float64 or not v.flags.c_contiguous:
+        raise ValueError("speed_profile: v must be C-contiguous float64 (it is changed in place)")
+    lib.speed_profile(len(v), ctypes.c_void_p(v.ctypes.data), *(ctypes.c_void_p(a.ctypes.data) for a in arrays),
+                      float(max_accel))
+    return True

@@ -11,7 +11,7 @@ def may_touch(world, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Contact queries are skipped where the agent cannot touch anything, and a replayed rival that it
     cannot reach is placed once per period (for the LiDAR) instead of at every substep. Conservative: the
     agent's reach is its speed plus full-thrust acceleration over the period plus its body radius, and
-    each obstacle's bounding sphere is tested (the rival's with its own reach).
+    each gate's and obstacle's bounding sphere is tested (a moving obstacle's holds its whole sweep) (the rival's with its own reach).
     """
     dt = 1.0 / world.params.control_hz
     p = world.drone_params
@@ -29,4 +29,6 @@ def may_touch(world, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ground = world.airborne[envs] & (pos[:, 2] - r < 0.0)
     to_gates = world.gate_centres[envs] - pos[:, None]
     gates = np.einsum("egi,egi->eg", to_gates, to_gates).min(axis=1) < (r + world.gate_radius[envs]) ** 2
-    return rival | ground | gates, rival
+    to_obstacles = world.obstacle_centres[envs] - pos[:, None]
+    near = np.einsum("egi,egi->eg", to_obstacles, to_obstacles) < (r[:, None] + world.obstacle_radius[envs]) ** 2
+    return rival | ground | gates | near.any(axis=1), rival

@@ -18,6 +18,7 @@ import numpy as np
 
 from .controller import ControllerGains
 from .lidar import LidarParams
+from .obstacles import Obstacle
 from .quadrotor import QuadrotorParams
 from .race import RaceProgress, ReplayedProgress
 from .rival import RivalParams, SplinePilot, baseline_path, rival_start
@@ -60,17 +61,20 @@ _CACHE: dict[tuple, RivalFlight] = {}
 
 
 def record_rival_flight(
-    world: WorldParams, drone: QuadrotorParams, gains: ControllerGains, track: Track, rival: RivalParams
+    world: WorldParams, drone: QuadrotorParams, gains: ControllerGains, track: Track, rival: RivalParams,
+    obstacles: tuple[Obstacle, ...] = (),
 ) -> RivalFlight:
-    """Fly the baseline pilot alone on ``track`` in a private world until its path ends or it hits a gate."""
-    key = (track, repr(world), repr(drone), repr(gains), repr(rival))
+    """Fly the baseline pilot alone on ``track`` (among ``obstacles``, which it flies around) in a private
+    world until its path ends or it hits something."""
+    key = (track, repr(world), repr(drone), repr(gains), repr(rival), repr(obstacles))
     if key in _CACHE:
         return _CACHE[key]
     world_of_one = RaceWorld(world, drone, gains, LidarParams(channels=1, rays_per_channel=1), track, with_rival=False)
     private = world_of_one.slot(0)
     try:
+        private.set_obstacles(obstacles)
         start, yaw = rival_start(track, rival.start_offset)
-        pilot = SplinePilot(baseline_path(track, start, yaw, rival.laps, rival), rival)
+        pilot = SplinePilot(baseline_path(track, start, yaw, rival.laps, rival, obstacles=obstacles), rival)
         private.reset_drone(0, start, yaw, spinning=start[2] > 0.3)
         progress = RaceProgress(track, rival.laps, private.physics_dt)
         states = [private.state(0)]
@@ -106,7 +110,8 @@ class Rival:
 
     In: ``RivalParams`` (``params.mode`` picks live or replay, see ``replays``), the world, drone and
     controller parameters (to record a flight), and whether its flight is the same in every episode
-    (``fixed``). Per episode ``reset(track)`` gives its start ``(position, yaw)``. Per control step:
+    (``fixed``). Per episode ``reset(track, obstacles)`` gives its start ``(position, yaw)``; it flies around
+    the episode's obstacles (``sim/detour.py``). Per control step:
     ``command(state, t)`` -> ``(command (4,), replay)``: the velocity setpoint and yaw rate for a live
     rival, or ``(zeros, (flight, first physics step))`` for a replayed one (``RaceWorld.step`` moves it
     along the flight); then ``advance(result, t0, t, hit_gate)`` counts its gates and laps and says
@@ -124,17 +129,22 @@ class Rival:
         self.progress: RaceProgress | ReplayedProgress | None = None
         self._paths: dict[tuple, object] = {}
         self._step = 0
+        self._obstacles: tuple[Obstacle, ...] = ()
 
-    def reset(self, track: Track) -> tuple[np.ndarray, float]:
+    def reset(self, track: Track, obstacles: tuple[Obstacle, ...] = ()) -> tuple[np.ndarray, float]:
         p = self.params
         start, yaw = rival_start(track, p.start_offset)
         self._step = 0
+        self._obstacles = obstacles
         if self.replays:
             self.flight = record_rival_flight(self._world, self._drone, self._gains, track, p)
             self.progress = ReplayedProgress(self.flight.pass_times, self.flight.lap_times, len(track.gates))
             return start, yaw
         self.progress = RaceProgress(track, p.laps, 1.0 / self._world.physics_hz)
         key = (track, tuple(start), p.laps)
+        if obstacles:  # a new layout every episode: nothing to keep
+            self.pilot = SplinePilot(baseline_path(track, start, yaw, p.laps, p, obstacles=obstacles), p)
+            return start, yaw
         if key not in self._paths:
             self._paths = {key: baseline_path(track, start, yaw, p.laps, p)}  # keep the latest only
         self.pilot = SplinePilot(self._paths[key], p)
@@ -160,5 +170,5 @@ class Rival:
         """Its first lap on ``track`` flown alone from its start (NaN if it hits a gate first)."""
         if self.progress is not None and self.progress.lap_times:
             return float(self.progress.lap_times[0])
-        flight = record_rival_flight(self._world, self._drone, self._gains, track, self.params)
+        flight = record_rival_flight(self._world, self._drone, self._gains, track, self.params, self._obstacles)
         return float(flight.lap_times[0]) if flight.lap_times else math.nan

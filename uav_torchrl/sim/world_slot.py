@@ -63,6 +63,17 @@ class WorldSlot:
     def unpark_all(self) -> None:
         self.world.unpark_all(self.e)
 
+    def set_obstacles(self, layout) -> None:
+        self.world.set_obstacles(self.e, layout)
+
+    @property
+    def obstacles(self) -> tuple:
+        """This episode's obstacles (``sim/obstacles.py``)."""
+        return self.world.obstacles[self.e]
+
+    def obstacle_positions(self) -> np.ndarray:
+        return self.world.obstacle_positions(self.e)
+
     def reset_wind(self, rng: np.random.Generator) -> None:
         self.world.reset_wind(self.e, rng)
 

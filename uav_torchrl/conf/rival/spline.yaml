@@ -9,3 +9,4 @@ start_offset: [0.0, -2.0, 0.0]  # m from the agent's start, in the start-yaw fra
 position_gain: 3.0           # 1/s, pull back onto the path
 lookahead_s: 0.25            # s, velocity feed-forward look-ahead (the velocity loop's lag)
 yaw_gain: 3.0                # 1/s
+obstacle_margin_m: 1.2       # m, the path's clearance from an obstacle's footprint (sim/detour.py)

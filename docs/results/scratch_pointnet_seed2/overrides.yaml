@@ -1,0 +1,3 @@
+- experiment=scratch
+- seed=2
+- lidar.rate_hz=10
