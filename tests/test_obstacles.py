@@ -178,3 +178,40 @@ def test_uav_eval_of_the_planner_with_dynamic_obstacles_records_and_replays_them
     code, err = run_main(replay_main, f"path={run / 'episodes' / 'ep_0.mcap'}", f"hydra.run.dir={tmp_path / 'replay'}")
     assert code == 0, err
     assert (tmp_path / "replay" / "replay_topdown.png").stat().st_size > 0
+
+
+
+def test_the_obstacle_chain_keeps_the_obstacles_points_that_the_full_chain_drops():
+    """transforms=obstacles: the segmentation net with an obstacle class keeps a pillar's returns in front
+    of the drone and calls them obstacle; the shipped three-class net (transforms=full) has no such class
+    and takes most of them for a gate."""
+    import torch
+    from omegaconf import OmegaConf
+    from tensordict import TensorDict
+    from torchrl.envs import Compose
+
+    from uav_torchrl.envs.pipeline import build_pipeline, shipped_weights_read
+
+    env = GateRaceEnv(env={}, rival={"enabled": False}, lidar={"noise": {"enabled": False}})
+    env.reset(seed=0)
+    x, y, z, _ = env.track.start
+    pillar = Obstacle("pillar", np.array([x + 6.0, y, 2.0]), np.array([0.6, 0.6, 2.0]), 0.0, np.zeros(3))
+    env.world.set_obstacles((pillar,))
+    obs, _, _, _, info = env.step(np.zeros(4, np.float32))
+    assert (info["truth_labels"] == LABEL_OBSTACLE).sum() > 20
+    pillar_body = np.array([6.0, 0.0])  # the drone faces +x from the start, hovering near it
+    kept = {}
+    for name in ("full", "obstacles"):
+        spec = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "transforms" / f"{name}.yaml"))["transforms"]
+        td = TensorDict({"lidar": {"points": torch.from_numpy(obs["lidar"]["points"]),
+                                   "mask": torch.from_numpy(obs["lidar"]["mask"].astype(bool))}}, [])
+        out = Compose(*build_pipeline(spec))(td)
+        points, keep = out["lidar", "points_dn"].numpy(), out["lidar", "keep"].numpy()
+        labels = out["lidar", "labels"].numpy()
+        near = (np.linalg.norm(points[:, :2] - pillar_body, axis=1) < 1.5) & out["lidar", "mask_ds"].numpy()
+        kept[name] = {"near": int(near.sum()), "kept": int((near & keep).sum()),
+                      "obstacle": int((near & (labels == 3)).sum()), "gate": int((near & (labels == 1)).sum())}
+    assert shipped_weights_read(spec) == {"denoise.pt", "segment_obstacles.pt"}
+    seen = kept["obstacles"]
+    assert seen["near"] > 10 and seen["kept"] >= 0.8 * seen["near"] and seen["obstacle"] >= 0.8 * seen["near"], kept
+    assert kept["full"]["gate"] >= 0.5 * kept["full"]["near"], kept

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+from pathlib import Path
 from collections.abc import Sequence
 
 import numpy as np
@@ -166,9 +167,15 @@ class PointSegmentation(CloudTransform):
             p.requires_grad_(False)
 
     @classmethod
-    def pretrained(cls, **kwargs) -> "PointSegmentation":
-        """The transform with the shipped weights ``transforms/weights/segment.pt``."""
-        return cls(weights=WEIGHTS_DIR / SEGMENT_FILE, **kwargs)
+    def pretrained(cls, shipped: str = SEGMENT_FILE, **kwargs) -> "PointSegmentation":
+        """The transform with shipped weights: ``transforms/weights/segment.pt`` (background, gate, drone), or
+        another file there named by ``shipped`` (``segment_obstacles.pt`` adds the obstacle class: keep it
+        with ``keep_classes=(1, 2, 3)``)."""
+        path = WEIGHTS_DIR / str(shipped)
+        if Path(str(shipped)).name != str(shipped) or not path.is_file():
+            have = sorted(p.name for p in WEIGHTS_DIR.glob("segment*.pt"))
+            raise ValueError(f"shipped={shipped!r} is not a segmentation weights file in transforms/weights; have {have}")
+        return cls(weights=path, **kwargs)
 
     def train(self, mode: bool = True):  # the network stays in eval mode (frozen)
         super().train(mode)

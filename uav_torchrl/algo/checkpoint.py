@@ -46,7 +46,9 @@ def weights_mismatches(state: dict, now: dict[str, str] | None = None) -> list[s
     if not recorded:  # a checkpoint from before the digests were recorded
         return []
     now = shipped_weights_digests() if now is None else now
-    if any(entry["weights"] == now for entry in state.get("weights_validated", [])):
+    # a validation covers the files the checkpoint reads (a new file beside them changes nothing it computes)
+    if any(all(entry["weights"].get(name) == now.get(name) for name in recorded)
+           for entry in state.get("weights_validated", [])):
         return []
     return [f"transforms/weights/{name} is {now.get(name, 'missing')}, but this checkpoint was trained with "
             f"{digest}: the pretrained chain and encoder now compute other features than in training "

@@ -14,8 +14,9 @@ SHIPPED_FILES = {"ScoreDenoise": DENOISE_WEIGHTS.name, "PointSegmentation": SEGM
 
 
 def shipped_weights_read(spec: list[dict]) -> set[str]:
-    """The ``transforms/weights`` files the chain of ``spec`` reads: those of its ``pretrained: true`` entries."""
-    return {SHIPPED_FILES[e["name"]] for e in spec if e.get("pretrained") and e.get("name") in SHIPPED_FILES}
+    """The ``transforms/weights`` files the chain of ``spec`` reads: those of its ``pretrained: true`` entries
+    (an entry's ``shipped`` names another file than its transform's default)."""
+    return {e.get("shipped", SHIPPED_FILES[e["name"]]) for e in spec if e.get("pretrained") and e.get("name") in SHIPPED_FILES}
 
 
 def build_pipeline(spec: list[dict]) -> list:

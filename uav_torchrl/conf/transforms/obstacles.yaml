@@ -1,0 +1,14 @@
+# @package _global_
+# The full chain for the obstacle tasks (obstacles=static|dynamic): the same as full.yaml, with the
+# segmentation net that also knows obstacles (transforms/weights/segment_obstacles.pt: the shipped net's
+# frozen encoder, its head trained again with a fourth class on obstacle scans, docs/obstacles.md), keeping
+# gates, drones and obstacles. The encoder, hence the features' meaning, is the shipped one.
+transforms:
+  - {name: VoxelDownsample, voxel_size: 0.15, max_points: 512, subsample: random}
+  - {name: ScoreDenoise, pretrained: true}
+  - name: PointSegmentation
+    pretrained: true
+    shipped: segment_obstacles.pt
+    keep_classes: [1, 2, 3]
+    in_keys: [[lidar, points_dn], [lidar, mask_ds]]
+    out_keys: [[lidar, labels], [lidar, keep], [lidar, features]]
