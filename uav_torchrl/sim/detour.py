@@ -14,6 +14,8 @@ there (``crossing_point``, ``insert_waypoint``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .obstacles import Obstacle
@@ -23,24 +25,37 @@ SAMPLES_PER_LEG = 40  # catmull_rom's samples between two waypoints
 MAX_CROSSINGS = 6  # changed crossings per moving obstacle (a rival's two laps cross each sweep twice or more)
 
 
+def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    dx, dy = bx - ax, by - ay
+    dd = dx * dx + dy * dy
+    t = 0.0 if dd == 0.0 else min(1.0, max(0.0, ((px - ax) * dx + (py - ay) * dy) / dd))
+    return math.hypot(px - ax - t * dx, py - ay - t * dy)
+
+
 def _segment_distance(a: np.ndarray, b: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> float:
-    """Distance between the 2-D segments a-b and p0-p1 (sampled densely: the legs are short)."""
-    u = np.linspace(0.0, 1.0, 64)[:, None]
-    line = a + u * (b - a)
-    d = p1 - p0
-    if not d.any():
-        return float(np.linalg.norm(line - p0, axis=1).min())
-    t = np.clip(((line - p0) @ d) / (d @ d), 0.0, 1.0)[:, None]
-    return float(np.linalg.norm(line - (p0 + t * d), axis=1).min())
+    """Distance between the 2-D segments a-b and p0-p1 (0 where they cross), in plain floats: the planner
+    asks it for every leg and obstacle at every reset."""
+    ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+    cx, cy, dx, dy = float(p0[0]), float(p0[1]), float(p1[0]), float(p1[1])
+
+    def side(px, py, qx, qy, rx, ry):
+        return (qx - px) * (ry - py) - (qy - py) * (rx - px)
+
+    d1, d2 = side(ax, ay, bx, by, cx, cy), side(ax, ay, bx, by, dx, dy)
+    d3, d4 = side(cx, cy, dx, dy, ax, ay), side(cx, cy, dx, dy, bx, by)
+    if d1 * d2 < 0 and d3 * d4 < 0:
+        return 0.0
+    return min(_point_segment(ax, ay, cx, cy, dx, dy), _point_segment(bx, by, cx, cy, dx, dy),
+               _point_segment(cx, cy, ax, ay, bx, by), _point_segment(dx, dy, ax, ay, bx, by))
 
 
-def _beside(a: np.ndarray, b: np.ndarray, obstacle: Obstacle, margin: float) -> np.ndarray:
-    """The waypoint beside ``obstacle`` for the leg a -> b (3-D points)."""
+def _beside(a: np.ndarray, b: np.ndarray, footprint: tuple, margin: float) -> np.ndarray:
+    """The waypoint beside an obstacle's ``footprint`` (p0, p1, radius) for the leg a -> b (3-D points)."""
     d2 = (b - a)[:2]
     length = float(np.linalg.norm(d2))
     d2 = d2 / max(length, 1e-9)
     n2 = np.array([-d2[1], d2[0]])
-    p0, p1, r = obstacle.footprint()
+    p0, p1, r = footprint
     across = [float(n2 @ (p - a[:2])) for p in (p0, p1)]
     along = float(np.clip(np.mean([d2 @ (p - a[:2]) for p in (p0, p1)]), 0.0, length))
     left, right = max(across) + r + margin, min(across) - r - margin
@@ -51,29 +66,29 @@ def _beside(a: np.ndarray, b: np.ndarray, obstacle: Obstacle, margin: float) -> 
     return point
 
 
-def _around(a: np.ndarray, b: np.ndarray, obstacles: tuple[Obstacle, ...], margin: float, depth: int) -> list[np.ndarray]:
+def _around(a: np.ndarray, b: np.ndarray, footprints: list[tuple], margin: float, depth: int) -> list[np.ndarray]:
     if depth > 3:
         return []
     blocking = []
-    for ob in obstacles:
-        p0, p1, r = ob.footprint()
-        if _segment_distance(a[:2], b[:2], p0, p1) < r + margin:
+    for p0, p1, r in footprints:
+        if _segment_distance(a, b, p0, p1) < r + margin:
             centre = 0.5 * (p0 + p1)
-            blocking.append((float(np.dot(centre - a[:2], (b - a)[:2])), ob))
+            blocking.append((float(np.dot(centre - a[:2], (b - a)[:2])), (p0, p1, r)))
     if not blocking:
         return []
-    ob = min(blocking, key=lambda item: item[0])[1]
-    w = _beside(a, b, ob, margin)
-    return _around(a, w, obstacles, margin, depth + 1) + [w] + _around(w, b, obstacles, margin, depth + 1)
+    footprint = min(blocking, key=lambda item: item[0])[1]
+    w = _beside(a, b, footprint, margin)
+    return _around(a, w, footprints, margin, depth + 1) + [w] + _around(w, b, footprints, margin, depth + 1)
 
 
 def detour(waypoints: np.ndarray, obstacles: tuple[Obstacle, ...], margin: float) -> np.ndarray:
     """``waypoints`` (N, 3) with waypoints inserted so that every leg clears every footprint by ``margin``."""
     if not obstacles:
         return waypoints
+    footprints = [ob.footprint() for ob in obstacles]
     out = [waypoints[0]]
     for a, b in zip(waypoints[:-1], waypoints[1:]):
-        out.extend(_around(a, b, obstacles, margin, 0))
+        out.extend(_around(a, b, footprints, margin, 0))
         out.append(b)
     return np.stack(out)
 
