@@ -304,10 +304,18 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
                                 f"the run stops, {ckpt_dir / 'last.pt'} holds its last batch")
     finally:
         watchdog.stop()
-        _close_run(lambda: None if diverged else checkpoint("last.pt"), bar.close,
-                   lambda: logger.rows and plot_curves(logger.rows, out_dir / "curves.png", title=str(out_dir.name)),
-                   logger.close, lambda: failure is not None and kill_processes(workers()), collector.shutdown,
-                   eval_env.close)
+        try:
+            _close_run(lambda: None if diverged else checkpoint("last.pt"), bar.close,
+                       lambda: logger.rows and plot_curves(logger.rows, out_dir / "curves.png", title=str(out_dir.name)),
+                       logger.close, lambda: failure is not None and kill_processes(workers()), collector.shutdown,
+                       eval_env.close)
+        except Exception as exc:  # noqa: BLE001
+            if failure is None:
+                raise
+            # after a worker failure TorchRL's shutdown may find a process still running (a loaded machine
+            # is slow to answer it): the failure is what the user must read, the leftovers are killed
+            kill_processes(workers())
+            print(f"warning: closing the collector after the worker failure: {exc}", file=sys.stderr)
     status.set("done", frames, batches, interrupted=bool(summary.get("interrupted")))
     if failure is not None:
         raise failure
