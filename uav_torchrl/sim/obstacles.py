@@ -81,6 +81,12 @@ class ObstacleParams:
         return self.kind != "none" and self.count > 0
 
 
+def sweep_fraction(u: np.ndarray, periodic) -> np.ndarray:
+    """Where along its sweep (-1..1) a moving obstacle is at phase ``u`` in [0, 1): sinusoidally where
+    ``periodic``, else at a constant speed turning at the ends (a triangle wave). ``periodic`` may be an array."""
+    return np.where(periodic, np.sin(2 * np.pi * u), np.where(u < 0.5, 4 * u - 1, 3 - 4 * u))
+
+
 class Obstacle(NamedTuple):
     """One obstacle of a layout, in the race's frame.
 
@@ -122,11 +128,7 @@ class Obstacle(NamedTuple):
         times = np.asarray(times, float)
         if not self.moves:
             return np.broadcast_to(self.centre, (len(times), 3))
-        u = (times / self.period + self.phase) % 1.0
-        if self.motion == "periodic":
-            s = np.sin(2 * np.pi * u)
-        else:  # straight: constant speed, turning at the ends (a triangle wave)
-            s = np.where(u < 0.5, 4 * u - 1, 3 - 4 * u)
+        s = sweep_fraction((times / self.period + self.phase) % 1.0, self.motion == "periodic")
         return self.centre + (self.amplitude * s)[:, None] * self.sweep
 
     def footprint(self) -> tuple[np.ndarray, np.ndarray, float]:

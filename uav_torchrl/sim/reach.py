@@ -29,6 +29,6 @@ def may_touch(world, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ground = world.airborne[envs] & (pos[:, 2] - r < 0.0)
     to_gates = world.gate_centres[envs] - pos[:, None]
     gates = np.einsum("egi,egi->eg", to_gates, to_gates).min(axis=1) < (r + world.gate_radius[envs]) ** 2
-    to_obstacles = world.obstacle_centres[envs] - pos[:, None]
-    near = np.einsum("egi,egi->eg", to_obstacles, to_obstacles) < (r[:, None] + world.obstacle_radius[envs]) ** 2
+    to_obstacles = world.obstacle_bodies.centres[envs] - pos[:, None]
+    near = np.einsum("egi,egi->eg", to_obstacles, to_obstacles) < (r[:, None] + world.obstacle_bodies.radius[envs]) ** 2
     return rival | ground | gates | near.any(axis=1), rival

@@ -14,8 +14,7 @@ batch sees the same numbers as a world of one env (to float rounding).
 
 Built once; ``set_track`` moves (or, for other gate sizes, rebuilds) an env's gate bodies and
 ``reset_drone`` teleports drones, so a reset never reloads anything. ``set_obstacles`` builds an env's
-obstacles of the episode (``sim/obstacles.py``; static bodies of mass 0, the moving ones placed at every
-physics substep along their sweep, by the env's obstacle clock). ``slot(e)`` is the per-env view that
+obstacles of the episode (``sim/world_obstacles.py``). ``slot(e)`` is the per-env view that
 the race logic (``envs/gate_race.py``) uses.
 """
 
@@ -31,6 +30,7 @@ from .lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LABEL_NONE, LABEL_
 from .quadrotor import DroneState, QuadrotorParams, Rotors, create_drone_body, rotation_matrices
 from .native import FLIGHT, FlightKernel
 from .obstacles import Obstacle
+from .world_obstacles import ObstacleBodies
 from .ray_batch import cast_segments, ray_segments
 from .reach import may_touch
 from .track import Track
@@ -100,13 +100,8 @@ class RaceWorld:
         self._near, self._far = self._dirs * lidar.range_min, self._dirs * lidar.range_max
         self._dirs32 = self._dirs.astype(np.float32)
         self._labels = np.zeros(1, np.int64)
-        self.obstacles: list[tuple[Obstacle, ...]] = [() for _ in range(num_envs)]
-        self.obstacle_ids: list[list[int]] = [[] for _ in range(num_envs)]
-        self._obstacle_shapes: dict[tuple, int] = {}
-        self.obstacle_clock = np.zeros(num_envs)  # s since the env's obstacles were placed
-        self.obstacle_centres = np.full((num_envs, 1, 3), np.inf)  # bounding spheres, padded with inf
-        self.obstacle_radius = np.zeros((num_envs, 1))
-        self._moving: list[tuple[int, int, Obstacle]] = []  # (env, body, obstacle) of every moving obstacle
+        self.obstacle_bodies = ObstacleBodies(c, self.origins, self.physics_dt)
+        self.obstacles, self.obstacle_ids = self.obstacle_bodies.layouts, self.obstacle_bodies.ids  # per env
         for e, track in enumerate(tracks):
             self.set_track(e, track)
 
@@ -148,66 +143,14 @@ class RaceWorld:
         w = self.params.gate_bar_width
         self.gate_radius[e] = max(math.hypot(g.size / 2 + w, g.size / 2 + w) for g in track.gates) + self.params.gate_depth
 
-    def _obstacle_shape(self, ob: Obstacle) -> int:
-        """A collision shape of ``ob``'s kind and size, made once (layouts draw sizes on a 5 cm grid, so the
-        shapes stay few however many episodes run)."""
-        key = (ob.shape, *np.round(ob.half_extents, 3).tolist())
-        if key not in self._obstacle_shapes:
-            c, half = self.client, [float(v) for v in ob.half_extents]
-            if ob.shape == "pillar":
-                shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=half[0], height=2 * half[2], physicsClientId=c)
-            elif ob.shape == "sphere":
-                shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=half[0], physicsClientId=c)
-            else:
-                shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
-            self._obstacle_shapes[key] = shape
-        return self._obstacle_shapes[key]
-
     def set_obstacles(self, e: int, layout: tuple[Obstacle, ...]) -> None:
         """Replace env ``e``'s obstacles with ``layout`` (race frame) and restart its obstacle clock."""
-        c = self.client
-        for body in self.obstacle_ids[e]:
-            pb.removeBody(body, physicsClientId=c)
-        ids = []
-        for ob in layout:
-            quat = pb.getQuaternionFromEuler([0.0, 0.0, ob.yaw])
-            pos = [float(v) for v in ob.position(0.0) + self.origins[e]]
-            ids.append(pb.createMultiBody(0, self._obstacle_shape(ob), basePosition=pos, baseOrientation=quat,
-                                          physicsClientId=c))
-        self.obstacles[e], self.obstacle_ids[e] = tuple(layout), ids
-        self.obstacle_clock[e] = 0.0
-        m = max(len(ob) for ob in self.obstacles)
-        if m > self.obstacle_centres.shape[1]:
-            grow = m - self.obstacle_centres.shape[1]
-            self.obstacle_centres = np.concatenate([self.obstacle_centres, np.full((self.num_envs, grow, 3), np.inf)], 1)
-            self.obstacle_radius = np.concatenate([self.obstacle_radius, np.zeros((self.num_envs, grow))], 1)
-        self.obstacle_centres[e], self.obstacle_radius[e] = np.inf, 0.0
-        for i, ob in enumerate(layout):
-            self.obstacle_centres[e, i], self.obstacle_radius[e, i] = ob.centre, ob.bounding_radius()
-        self._moving = [(e, body, ob) for e in range(self.num_envs)
-                        for body, ob in zip(self.obstacle_ids[e], self.obstacles[e]) if ob.moves]
+        self.obstacle_bodies.set(e, layout)
         self._relabel()
-
-    def _move_obstacles(self, envs: list[int], running: np.ndarray) -> None:
-        """Advance the obstacle clocks of the running envs of ``envs`` by one physics substep and place their
-        moving obstacles there."""
-        dt, c, origins = self.physics_dt, self.client, self._origins
-        for j, e in enumerate(envs):
-            if running[j]:
-                self.obstacle_clock[e] += dt
-        if not self._moving:
-            return
-        stepping = {e for j, e in enumerate(envs) if running[j]}
-        for e, body, ob in self._moving:
-            if e in stepping:
-                x, y, z = ob.position(self.obstacle_clock[e]).tolist()
-                ox, oy, oz = origins[e]
-                pb.resetBasePositionAndOrientation(body, (x + ox, y + oy, z + oz), (0.0, 0.0, 0.0, 1.0), physicsClientId=c)
 
     def obstacle_positions(self, e: int) -> np.ndarray:
         """(M, 3) where env ``e``'s obstacles are now (race frame)."""
-        t = self.obstacle_clock[e]
-        return np.array([ob.position(t) for ob in self.obstacles[e]]).reshape(-1, 3)
+        return self.obstacle_bodies.positions(e)
 
     def _relabel(self) -> None:
         """The LiDAR's body id -> label table (index -1, PyBullet's "no hit", gives LABEL_NONE)."""
@@ -365,8 +308,7 @@ class RaceWorld:
         idx, rows, idx_bodies, cmd, bound = flying()
         all_drones = slice(None) if n == self.num_envs else drones
         step_simulation = pb.stepSimulation
-        env_list = envs.tolist()
-        with_obstacles = any(self.obstacles[e] for e in env_list)
+        with_obstacles = self.obstacle_bodies.any
         for k in range(k_sub):
             if idx_bodies:
                 if bound is not None:
@@ -383,7 +325,7 @@ class RaceWorld:
                     flight, first = replays[j]
                     self._teleport(int(envs[j]), flight, first + k)
             if with_obstacles:
-                self._move_obstacles(env_list, running)
+                self.obstacle_bodies.advance(envs, running)
             step_simulation(physicsClientId=c)
             self._read(rows, idx_bodies, bound)
             paths[k + 1] = self.pos[all_drones]
