@@ -88,6 +88,16 @@ def test_state_only_policy_exports_as_a_function_of_the_state(tmp_path):
     assert contract["check"]["pt2"] == 0.0
 
 
+def _assert_program_acts_as_the_actor(actor, config: dict) -> None:
+    """The exported program of ``actor`` gives the actions the Python policy took on 10 steps of its env."""
+    program = policy_program(actor.eval(), config)
+    examples = record_examples(program, actor, config, steps=10, seed=3)
+    with torch.no_grad():
+        actions = torch.stack([program(examples["points"][t], examples["mask"][t], examples["state"][t])
+                               for t in range(examples["action"].shape[0])])
+    torch.testing.assert_close(actions, examples["action"], atol=1e-5, rtol=0)
+
+
 def test_an_encoder_trained_inside_the_policy_is_exported_with_it():
     """model.encoder.freeze=false: the features come from the actor's own encoder, not from a transform."""
     _, _, config = load_policy(SHIPPED)
@@ -98,12 +108,24 @@ def test_an_encoder_trained_inside_the_policy_is_exported_with_it():
         for p in encoder.parameters():
             p.add_(0.05 * torch.randn_like(p))
         gaussian_head(actor).head.net[0].weight.normal_(0, 0.1)
-    program = policy_program(actor.eval(), config)
-    examples = record_examples(program, actor, config, steps=10, seed=3)
-    with torch.no_grad():
-        actions = torch.stack([program(examples["points"][t], examples["mask"][t], examples["state"][t])
-                               for t in range(examples["action"].shape[0])])
-    torch.testing.assert_close(actions, examples["action"], atol=1e-5, rtol=0)
+    _assert_program_acts_as_the_actor(actor, config)
+
+
+def test_a_policy_reading_obstacle_sectors_is_exported_with_the_sectors_stage():
+    """transforms=obstacles with model.sectors=9: the program runs the four-class segmentation and
+    ObstacleSectors and feeds the heads state, features and sectors as the env's policy did."""
+    from omegaconf import OmegaConf
+
+    from uav_torchrl.envs.config import CONF_DIR
+
+    _, _, config = load_policy(SHIPPED)
+    chain = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "transforms" / "obstacles.yaml"))["transforms"]
+    config = {**config, "transforms": chain, "obstacles": {"kind": "static"},
+              "model": {**config["model"], "sectors": 9, "feature_scale": 0.1}}
+    actor, _ = make_actor_critic(25, build(ModelParams, config["model"], "model"))
+    with torch.no_grad():  # heads that read the features and the sectors
+        gaussian_head(actor).head.net[0].weight.normal_(0, 0.1)
+    _assert_program_acts_as_the_actor(actor, config)
 
 
 def test_export_refuses_a_folder_that_holds_one_and_a_bad_format(shipped_export, tmp_path):

@@ -5,7 +5,7 @@ on step, reset and ``forward``, keeps fixed shapes with validity masks, works on
 dims, and declares the specs of the keys it writes. Each has a plain tensor function beneath it.
 
 Pipeline order used by the project: LidarNoise -> VoxelDownsample -> (ScoreDenoise) ->
-(PointSegmentation); GroundRemoval writes a mask that can precede or follow downsampling.
+(PointSegmentation) -> (ObstacleSectors); GroundRemoval writes a mask that can precede or follow downsampling.
 ``NewScansOnly(*chain)`` runs a chain only where the LiDAR scan is new (a LiDAR slower than the control
 loop) and holds its outputs in between.
 
@@ -26,6 +26,7 @@ from .knn import knn_graph
 from .pointnet import ENCODER_FILE, WEIGHTS_DIR, PointNetEncoder, load_pointnet_encoder, masked_max_pool
 from .segmentation import CLASSES as SEGMENT_CLASSES
 from .segmentation import SEGMENT_FILE, PointSegmentation, load_segmentation_model, segment_points
+from .sectors import OBSTACLE_CLASS, ObstacleSectors, obstacle_sectors
 from .segnet import PointSegNet
 from .voxel import VoxelDownsample, voxel_downsample, voxel_downsample_exportable
 from .weights_file import load_weights, save_weights
@@ -38,6 +39,7 @@ __all__ = [
     "PointSegmentation",
     "ScoreDenoise",
     "PointNetFeatures",
+    "ObstacleSectors",
     "NewScansOnly",
     # networks
     "ScoreDenoiseNet",
@@ -53,12 +55,14 @@ __all__ = [
     "score_denoise",
     "knn_graph",
     "masked_max_pool",
+    "obstacle_sectors",
     # the networks' weights files (one format) and the shipped ones
     "save_weights",
     "load_weights",
     "load_segmentation_model",
     "PointSegNet",
     "SEGMENT_CLASSES",
+    "OBSTACLE_CLASS",
     "WEIGHTS_DIR",
     "DENOISE_WEIGHTS",
     "ENCODER_FILE",

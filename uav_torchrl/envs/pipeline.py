@@ -9,7 +9,8 @@ from __future__ import annotations
 import transforms as T
 from transforms import DENOISE_WEIGHTS, ENCODER_FILE, SEGMENT_FILE
 
-AVAILABLE = ("LidarNoise", "VoxelDownsample", "GroundRemoval", "ScoreDenoise", "PointSegmentation", "PointNetFeatures")
+AVAILABLE = ("LidarNoise", "VoxelDownsample", "GroundRemoval", "ScoreDenoise", "PointSegmentation", "PointNetFeatures",
+             "ObstacleSectors")
 SHIPPED_FILES = {"ScoreDenoise": DENOISE_WEIGHTS.name, "PointSegmentation": SEGMENT_FILE, "PointNetFeatures": ENCODER_FILE}
 
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from transforms import (LidarNoise, PointNetFeatures, PointSegmentation, ScoreDenoise, VoxelDownsample,
-                        voxel_downsample_exportable)
+from transforms import (LidarNoise, ObstacleSectors, PointNetFeatures, PointSegmentation, ScoreDenoise,
+                        VoxelDownsample, obstacle_sectors, voxel_downsample_exportable)
 
 from ..models.encoder import FEATURES_KEY, _Encode, policy_pipeline
 from ..models.policy import GaussianHead, ModelParams, gaussian_head
@@ -81,6 +81,17 @@ class _Features(nn.Module):
         values[self.keys[1]] = encode_fixed(self.encoder, points, mask)
 
 
+class _Sectors(nn.Module):
+    def __init__(self, t: ObstacleSectors):
+        super().__init__()
+        self.keys = (tuple(tuple(k) for k in t.in_keys), tuple(t.out_keys[0]))
+        self.args = (t.classes, t.sectors, t.fov_deg, t.range_m)
+
+    def forward(self, values: dict) -> None:
+        points, labels, mask = [values[k] for k in self.keys[0]]
+        values[self.keys[1]] = obstacle_sectors(points, labels, mask, *self.args)
+
+
 def _stage(t, compact: bool) -> nn.Module | None:
     if isinstance(t, LidarNoise):
         return None
@@ -92,8 +103,10 @@ def _stage(t, compact: bool) -> nn.Module | None:
         return _Segment(t, compact)
     if isinstance(t, PointNetFeatures):
         return _Features(t.encoder, t.in_keys, t.out_keys[0])
+    if isinstance(t, ObstacleSectors):
+        return _Sectors(t)
     raise ValueError(f"{type(t).__name__} has no exportable path; exportable: VoxelDownsample, ScoreDenoise, "
-                     "PointSegmentation, PointNetFeatures (LidarNoise is left out)")
+                     "PointSegmentation, PointNetFeatures, ObstacleSectors (LidarNoise is left out)")
 
 
 class PolicyProgram(nn.Module):
@@ -105,24 +118,24 @@ class PolicyProgram(nn.Module):
     [-1, 1], what the env applies (the tanh of the mean, or the mean clipped for a ``normal`` policy).
     """
 
-    def __init__(self, stages: list[nn.Module], head: GaussianHead, features: bool, distribution: str):
+    def __init__(self, stages: list[nn.Module], head: GaussianHead, lidar_keys: list, distribution: str):
         super().__init__()
         self.stages = nn.ModuleList(stages)
         self.head = head
-        self.features = features
+        self.lidar_keys = [tuple(k) for k in lidar_keys]  # what the heads read beside the state, in order
         self.tanh = distribution == "tanh_normal"
 
     @property
     def uses_lidar(self) -> bool:
-        return self.features
+        return bool(self.lidar_keys)
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        if self.features:
+        if self.lidar_keys:
             points, mask, state = inputs
             values = {POINTS_KEY: points[None], MASK_KEY: mask[None]}
             for stage in self.stages:
                 stage(values)
-            loc = self.head.head(state[None], values[FEATURES_KEY])
+            loc = self.head.head(state[None], *[values[k] for k in self.lidar_keys])
         else:
             (state,) = inputs
             loc = self.head.head(state[None])
@@ -140,7 +153,7 @@ def policy_program(actor, train_config: dict, compact: bool = True) -> PolicyPro
     trained = [m for m in actor.modules() if isinstance(m, _Encode)]  # freeze=false: the encoder is the actor's
     if model.use_features and trained:
         stages.append(_Features(trained[0].encoder, model.encoder.keys, FEATURES_KEY))
-    return PolicyProgram(stages, gaussian_head(actor), model.use_features, model.distribution).eval()
+    return PolicyProgram(stages, gaussian_head(actor), model.input_keys[1:], model.distribution).eval()
 
 
 def example_inputs(program: PolicyProgram, num_rays: int, state_dim: int) -> tuple[torch.Tensor, ...]:

@@ -1,6 +1,8 @@
 """Actor and critic for PPO: MLP heads over the flight state and (optionally) PointNet features.
 
-In: ``"state"`` (..., S) and, with ``use_features``, ``("lidar", "features")`` (..., F): written in the env
+In: ``"state"`` (..., S); with ``use_features``, ``("lidar", "features")`` (..., F); with ``sectors=K > 0``,
+``("lidar", "sectors")`` (..., K), the nearest segmented obstacle per bearing sector (``transforms.ObstacleSectors``,
+written in the env's chain). The features are written in the env
 by the frozen pretrained encoder (``model.encoder.freeze=true``: once per frame, not once per PPO epoch),
 or by an encoder module inside the actor and critic that PPO trains end to end (``freeze=false``;
 ``models/encoder.py``). Out: the actor writes ``loc``, ``scale``, ``action`` (..., 4) and ``action_log_prob``;
@@ -20,6 +22,8 @@ from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.modules.distributions import IndependentNormal
 
 from .encoder import FEATURES_KEY, EncoderParams, encoder_modules
+
+SECTORS_KEY = ("lidar", "sectors")
 
 DISTRIBUTIONS = ("tanh_normal", "normal")
 
@@ -57,6 +61,7 @@ class ModelParams:
     # moves ~lr per step whatever its gradient, so the first updates shift the policy in proportion to the
     # features' size; < 1 damps that (the raw-cloud ablation collapsed at its first actor update)
     feature_scale: float = 1.0
+    sectors: int = 0  # > 0: also read ("lidar", "sectors") of this size (the chain's ObstacleSectors), unscaled
     std: StdSchedule = field(default_factory=StdSchedule)
     encoder: EncoderParams = field(default_factory=EncoderParams)
 
@@ -67,6 +72,13 @@ class ModelParams:
             raise ValueError(f"model.hidden must be a non-empty list of positive sizes, got {self.hidden}")
         if not self.feature_scale > 0:
             raise ValueError(f"model.feature_scale must be > 0, got {self.feature_scale}")
+        if isinstance(self.sectors, bool) or not isinstance(self.sectors, int) or self.sectors < 0:
+            raise ValueError(f"model.sectors must be an integer >= 0 (0: no sector input), got {self.sectors!r}")
+
+    @property
+    def input_keys(self) -> list:
+        """The observation keys the heads read, in order: the state, then the features, then the sectors."""
+        return ["state"] + ([FEATURES_KEY] if self.use_features else []) + ([SECTORS_KEY] if self.sectors else [])
 
 
 def state_scale(state_dim: int) -> torch.Tensor:
@@ -86,28 +98,31 @@ def mlp(in_dim: int, hidden: list, out_dim: int) -> nn.Sequential:
 
 
 class Head(nn.Module):
-    """Scaled state (+ features) -> MLP. ``forward(state, [features])`` -> (..., out_dim).
+    """Scaled state (+ features, + sectors) -> MLP. ``forward(state, [features], [sectors])`` -> (..., out_dim).
 
-    The first layer's weights on the features start at zero: a fresh head is a function of the state
-    alone, and the features' influence grows only where the gradient asks for it (after an imitation
-    warm start on the state, PPO learns what the point cloud adds, e.g. the rival).
+    The first layer's weights on every input beyond the state start at zero: a fresh head is a function
+    of the state alone, and the point cloud's influence grows only where the gradient asks for it (after
+    an imitation warm start on the state, PPO learns what the point cloud adds, e.g. the rival).
+    ``feature_scale`` multiplies the PointNet features only (the first ``feature_dim`` extra inputs).
     """
 
     feature_scale = 1.0  # the class default also serves heads pickled before the setting existed
 
-    def __init__(self, state_dim: int, feature_dim: int, hidden: list, out_dim: int, feature_scale: float = 1.0):
+    def __init__(self, state_dim: int, feature_dim: int, hidden: list, out_dim: int, feature_scale: float = 1.0,
+                 sector_dim: int = 0):
         super().__init__()
         self.register_buffer("scale", state_scale(state_dim))
         self.feature_scale = float(feature_scale)  # a setting of the config, not a weight (not in the state dict)
-        self.net = mlp(state_dim + feature_dim, hidden, out_dim)
-        if feature_dim:
+        self.scales_first = bool(feature_dim)
+        self.net = mlp(state_dim + feature_dim + sector_dim, hidden, out_dim)
+        if feature_dim or sector_dim:
             with torch.no_grad():
                 self.net[0].weight[:, state_dim:].zero_()
 
-    def forward(self, state: torch.Tensor, *features: torch.Tensor) -> torch.Tensor:
-        if self.feature_scale != 1.0:
-            features = [f * self.feature_scale for f in features]
-        return self.net(torch.cat([state / self.scale, *features], dim=-1))
+    def forward(self, state: torch.Tensor, *extra: torch.Tensor) -> torch.Tensor:
+        if self.feature_scale != 1.0 and extra and self.scales_first:
+            extra = (extra[0] * self.feature_scale, *extra[1:])
+        return self.net(torch.cat([state / self.scale, *extra], dim=-1))
 
 
 class GaussianHead(nn.Module):
@@ -139,11 +154,12 @@ class GaussianHead(nn.Module):
 
 def make_actor_critic(state_dim: int, params: ModelParams) -> tuple[ProbabilisticActor, ValueOperator]:
     """The PPO actor (``ProbabilisticActor``) and critic (``ValueOperator``)."""
-    in_keys = ["state", FEATURES_KEY] if params.use_features else ["state"]
+    in_keys = params.input_keys
     feat = params.feature_dim if params.use_features else 0
-    gaussian = GaussianHead(Head(state_dim, feat, params.hidden, 4, params.feature_scale), 4, params.std)
+    head = lambda out: Head(state_dim, feat, params.hidden, out, params.feature_scale, params.sectors)  # noqa: E731
+    gaussian = GaussianHead(head(4), 4, params.std)
     module = TensorDictModule(gaussian, in_keys=in_keys, out_keys=["loc", "scale"])
-    critic = ValueOperator(Head(state_dim, feat, params.hidden, 1, params.feature_scale), in_keys=in_keys)
+    critic = ValueOperator(head(1), in_keys=in_keys)
     if params.use_features and not params.encoder.freeze:
         actor_enc, critic_enc = encoder_modules(params.encoder)
         if actor_enc.module.encoder.out_dim != feat:

@@ -3,8 +3,10 @@
 # start, then PPO) on obstacles=static, the student seeing them only through its point cloud. The teacher
 # is the obstacle-aware planner (it reads the layout, as the rival does: sim/detour.py); the chain is
 # transforms=obstacles (the segmentation net with an obstacle class keeps the obstacles' points, and the
-# frozen PointNet's features of the kept points are the policy's input beside the state, which never holds
-# an obstacle). Wind gusts are on (the obstacle group sets them). docs/obstacles.md has the results.
+# frozen PointNet's features of the kept points and the nearest obstacle point per bearing sector,
+# ObstacleSectors, are the policy's inputs beside the state, which never holds an obstacle). Wind gusts are on (the obstacle group sets them). docs/obstacles.md has the results.
 defaults:
   - override /obstacles: static
   - override /transforms: obstacles
+model:
+  sectors: 9                 # also read ("lidar", "sectors"): the nearest obstacle per 10-deg bearing (ObstacleSectors)
