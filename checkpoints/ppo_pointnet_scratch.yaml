@@ -1,11 +1,11 @@
 # The config of checkpoints/ppo_pointnet_scratch.pt: PPO-PointNet from scratch, no planner in its learning signal
 # (algo.warm_start.frames=0; the rival flies as in every task): the full chain (voxel -> denoise ->
-# segmentation) and the frozen pretrained PointNet's features + the state, seed 0, the LiDAR at 10 Hz.
-# One command, both stages of experiment=scratch (docs/scratch.md, "PPO-PointNet from scratch"):
-#   uav-train experiment=scratch seed=0 lidar.rate_hz=10 model.feature_scale=0.1
-# (model.feature_scale=0.1 is the preset's since this run.) best.pt by the run's rule; make eval's 100
-# episodes at lidar.rate_hz=10: checkpoints/ppo_pointnet_scratch.eval.json.
-seed: 0
+# segmentation) and the frozen pretrained PointNet's features + the state, seed 1, the LiDAR at 10 Hz.
+# One command, both stages of experiment=scratch (docs/scratch.md, "PPO-PointNet from scratch"), 2026-12-20:
+#   uav-train experiment=scratch seed=1 lidar.rate_hz=10 model.feature_scale=0.03
+# (model.feature_scale=0.03 is the preset's since this run.) best.pt (786k frames) by the run's rule; make eval's
+# 100 episodes at lidar.rate_hz=10: checkpoints/ppo_pointnet_scratch.eval.json.
+seed: 1
 env:
   world:
     physics_hz: 240
@@ -167,6 +167,7 @@ rival:
   position_gain: 3.0
   lookahead_s: 0.25
   yaw_gain: 3.0
+  obstacle_margin_m: 1.2
 reward:
   progress: 1.0
   gate_pass: 5.0
@@ -177,6 +178,32 @@ reward:
   smoothness: 0.0
   potential_margin: 0.5
   potential_depth: 1.0
+obstacles:
+  kind: none
+  count: 4
+  shapes:
+  - pillar
+  - panel
+  - box
+  radius_m:
+  - 0.3
+  - 0.8
+  panel_width_m:
+  - 1.5
+  - 3.0
+  height_above_line_m:
+  - 1.0
+  - 3.0
+  lateral_offset_m: 0.3
+  gate_clearance_m: 3.0
+  motions:
+  - periodic
+  - straight
+  max_speed: 4.0
+  amplitude_m:
+  - 1.5
+  - 3.0
+  cross_angle_deg: 30.0
 model:
   hidden:
   - 256
@@ -184,7 +211,7 @@ model:
   distribution: tanh_normal
   use_features: true
   feature_dim: 256
-  feature_scale: 0.1
+  feature_scale: 0.03
   std:
     init: 0.15
     step: 0.025
@@ -280,4 +307,4 @@ transforms:
   - - lidar
     - features
 device: auto
-resume: /work/runs/scratch_pointnet_fs0.1_seed0/stage0/checkpoints/last.pt
+resume: runs/scratch-pn-seed1-fs003/stage0/checkpoints/last.pt  # stage 2 resumed from stage 1 (train.stages)

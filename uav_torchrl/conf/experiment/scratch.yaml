@@ -30,8 +30,9 @@ reward:
   time: 0.5
 model:
   std: {init: 0.15, step: 0.025, every_frames: 250000, floor: 0.05, learned: false}
-  feature_scale: 0.1  # PointNet features x 0.1 before the heads: at 1.0 Adam's steps on the zero-initialised
-                      # feature weights swamped the state (0 gates at 139k frames vs 3.3 with 0.1); state-only: no effect
+  feature_scale: 0.03  # PointNet features x 0.03 before the heads: at 1.0 Adam's steps on the zero-initialised
+                       # feature weights swamped the state (0 gates at 139k frames vs 3.3 with 0.1); at 0.1 seed 2
+                       # hovered, at 0.03 seeds 0, 1, 2 lap (docs/scratch.md); state-only: no effect
 algo:
   lr: 3.0e-4
   epochs: 8
