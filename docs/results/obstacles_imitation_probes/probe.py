@@ -14,7 +14,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from uav_torchrl.algo.imitation import dagger
-from uav_torchrl.algo.rollout_stats import evaluate_policy
+from uav_torchrl.algo.evaluate import run_torchrl_rounds, summarize
 from uav_torchrl.cli.app import CONFIG_PATH
 from uav_torchrl.cli.schema import validate
 from uav_torchrl.cli.train_schema import TrainConfig, register
@@ -41,8 +41,11 @@ def main() -> None:
     rounds = dagger(make_env, actor, params.algo.warm_start, params.model.distribution, seed=params.seed, workers=2)
     eval_config = {**config, "env": {**config["env"], "spawn": "start", "time_limit_s": 300.0}}
     env = EnvFactory(eval_config, pipeline=pipeline, num_envs=8)()
-    evaluation = evaluate_policy(env, actor, 8, 100000)
+    results = [r for flown in run_torchrl_rounds(env, actor, 8, 100000) for r in flown]
     env.close()
+    summary = summarize(results, checkpoint="", seed=100000, baseline_is_self=False)
+    evaluation = {k: summary[k] for k in ("completion_rate", "gates_passed_mean", "collision_rate",
+                                          "collisions_by_cause", "lap_time_median_s")}
     out = {"overrides": overrides, "rounds": rounds, "eval8": evaluation, "seconds": round(time.time() - start)}
     print(json.dumps(out))
     with open(out_path, "w") as f:
