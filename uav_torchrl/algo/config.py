@@ -29,8 +29,8 @@ class WarmStartParams:
     lr: float = 1e-3
     minibatch_size: int = 256
     critic_batches: int = 2  # PPO batches that train the critic only, so the advantages make sense first
-    # false: the regression sees the state only (the point-cloud features zeroed), so the features' weights
-    # stay at their zero init and PPO learns what the LiDAR adds; true: regress on the features too
+    # false: the regression sees the PointNet features zeroed (the state and any obstacle sectors as they are),
+    # so the features' weights stay at their zero init and PPO learns what they add; true: regress on them too
     # (30k frames of 256-d features overfit: the student then crashed in every evaluation)
     features: bool = False
 

@@ -137,7 +137,7 @@ def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: s
     TanhNormal, so saturated commands stay reachable); returns the loss of each epoch.
 
     Only the parameters that produce ``loc`` train (the std is the schedule's or its own parameter). Unless
-    ``params.features``, the point-cloud features are zeroed for the regression (see ``WarmStartParams``).
+    ``params.features``, the PointNet features are zeroed for the regression, the obstacle sectors not (see ``WarmStartParams``).
     """
     from ..models.encoder import FEATURES_KEY
 
