@@ -10,3 +10,10 @@ defaults:
   - override /transforms: obstacles
 model:
   sectors: 9                 # also read ("lidar", "sectors"): the nearest obstacle per 10-deg bearing (ObstacleSectors)
+algo:
+  # the teacher flies its own path with noise on the executed action (DART, one round: from a student's
+  # off-line state the planner's label can point across the obstacle it planned around), between the
+  # default teacher's limits and the rival's (at the rival's own the student meets it); docs/obstacles.md
+  warm_start: {frames: 60000, rounds: 1, action_noise: 0.1, teacher_speed: 12.0, teacher_accel: 7.0}
+collector:
+  total_frames: 196608       # 48 batches: PPO raised the periodic evaluation from 4/10 to 8/10 laps (seed 0)
