@@ -16,4 +16,4 @@ algo:
   # default teacher's limits and the rival's (at the rival's own the student meets it); docs/obstacles.md
   warm_start: {frames: 60000, rounds: 1, action_noise: 0.1, teacher_speed: 12.0, teacher_accel: 7.0}
 collector:
-  total_frames: 196608       # 48 batches: PPO raised the periodic evaluation from 4/10 to 8/10 laps (seed 0)
+  total_frames: 393216       # 96 batches: PPO raised the periodic evaluation from 4/10 laps to 10/10 (seed 0)

@@ -1,0 +1,9 @@
+- experiment=obstacles
+- seed=0
+- algo.warm_start.teacher_speed=12
+- algo.warm_start.teacher_accel=7
+- algo.warm_start.rounds=1
+- algo.warm_start.action_noise=0.1
+- algo.warm_start.frames=60000
+- collector.total_frames=393216
+- resume=runs/obstacles-t12-seed0/checkpoints/last.pt
