@@ -31,11 +31,9 @@ def obstacle_sectors(points: torch.Tensor, labels: torch.Tensor, mask: torch.Ten
     bearing = torch.atan2(y, x)
     half = math.radians(fov_deg) / 2
     index = ((bearing + half) / (2 * half) * sectors).floor().long().clamp(0, sectors - 1)
-    wanted = torch.zeros_like(mask)
-    for c in classes:
-        wanted = wanted | (labels == c)
+    wanted = torch.isin(labels, torch.tensor(list(classes), device=labels.device))
     inside = mask & wanted & (bearing.abs() <= half) & (distance < range_m)
-    nearness = torch.where(inside, 1.0 - distance / range_m, 0.0).to(points.dtype)
+    nearness = torch.where(inside, 1.0 - distance / range_m, 0.0)
     one_hot = index.unsqueeze(-1) == torch.arange(sectors, device=points.device)
     return torch.where(one_hot, nearness.unsqueeze(-1), 0.0).amax(dim=-2)
 

@@ -13,7 +13,7 @@ the controllers and motors of all flown drones are evaluated in one set of numpy
 batch sees the same numbers as a world of one env (to float rounding).
 
 Built once; ``set_track`` moves (or, for other gate sizes, rebuilds) an env's gate bodies and
-``reset_drone`` teleports drones, so a reset never reloads anything. ``set_obstacles`` builds an env's
+``reset_drone`` teleports drones (``sim/world_drones.py``), so a reset never reloads anything. ``set_obstacles`` builds an env's
 obstacles of the episode (``sim/world_obstacles.py``). ``slot(e)`` is the per-env view that
 the race logic (``envs/gate_race.py``) uses.
 """
@@ -28,6 +28,7 @@ import pybullet as pb
 from .controller import CascadedController, ControllerGains
 from .lidar import LABEL_BACKGROUND, LABEL_DRONE, LABEL_GATE, LABEL_NONE, LABEL_OBSTACLE, LidarParams, ray_directions
 from .quadrotor import DroneState, QuadrotorParams, Rotors, create_drone_body, rotation_matrices
+from .world_drones import DronePlacement
 from .native import FLIGHT, FlightKernel
 from .obstacles import Obstacle
 from .world_obstacles import ObstacleBodies
@@ -37,10 +38,8 @@ from .track import Track
 from .wind import Gusts
 from .world_params import StepResult, WorldParams
 
-PARK_LOCAL = (0.0, 0.0, -50.0)  # where a drone that left the race waits: under its cell's ground, out of every ray
 
-
-class RaceWorld:
+class RaceWorld(DronePlacement):
     """PyBullet DIRECT world of ``num_envs`` races; per env the agent (drone 0) and optionally a rival (1).
 
     ``spacing``: metres between env cells (see the module docstring).
@@ -184,41 +183,6 @@ class RaceWorld:
             state = DroneState(pos, tuple(row[3:7]), tuple(self.rot[d].tolist()), tuple(row[7:10]), tuple(row[10:13]))
             self._state_cache[d] = state
         return state
-
-    def _place(self, d: int, pos_world, quat, vel, omega) -> None:
-        pb.resetBasePositionAndOrientation(self.body_ids[d], list(pos_world), list(quat), physicsClientId=self.client)
-        pb.resetBaseVelocity(self.body_ids[d], list(vel), list(omega), physicsClientId=self.client)
-        self.pos[d], self.quat[d], self.vel[d], self.omega[d] = pos_world, quat, vel, omega
-        self.rot[d] = rotation_matrices(self.quat[d : d + 1])[0]
-        self._state_cache.clear()
-
-    def reset_drone(self, e: int, k: int, pos, yaw: float, spinning: bool) -> None:
-        d = e * self.drones_per_env + k
-        quat = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
-        self._place(d, np.asarray(pos, float) + self.origins[e], quat, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        self.rotors.reset(d, spinning)
-        self.controller.reset(d, yaw)
-        self.active[d] = True
-        if k == 0:
-            self.spawn_z[e] = float(pos[2])
-            self.airborne[e] = spinning
-
-    def park_drone(self, e: int, k: int) -> None:
-        """Take a drone out of the race: moved far outside the field, inside its own cell, and made static."""
-        d = e * self.drones_per_env + k
-        far = np.asarray(PARK_LOCAL) + (10.0 * k, 0.0, 0.0) + self.origins[e]
-        self._place(d, far, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        self.rotors.reset(d, False)
-        pb.changeDynamics(self.body_ids[d], -1, mass=0.0, physicsClientId=self.client)
-        self.active[d] = False
-
-    def unpark_all(self, e: int) -> None:
-        p = self.drone_params
-        for d in range(e * self.drones_per_env, (e + 1) * self.drones_per_env):
-            if not self.active[d]:
-                pb.changeDynamics(self.body_ids[d], -1, mass=p.mass, physicsClientId=self.client)
-                pb.changeDynamics(self.body_ids[d], -1, localInertiaDiagonal=list(p.inertia), physicsClientId=self.client)
-                self.active[d] = True
 
     def reset_wind(self, e: int, rng: np.random.Generator) -> None:
         self.wind.reset(e, rng)
@@ -368,20 +332,6 @@ class RaceWorld:
                     rival_path = local[:, 1]
             results.append(StepResult(local[:, 0], rival_path, contacts[j], run))
         return results
-
-    def _teleport(self, e: int, flight, index: int) -> None:
-        pos, quat, vel, omega = flight.pose(index)
-        ox, oy, oz = self._origins[e]
-        body = self.body_ids[e * self.drones_per_env + 1]
-        pb.resetBasePositionAndOrientation(body, (pos[0] + ox, pos[1] + oy, pos[2] + oz), quat, physicsClientId=self.client)
-        pb.resetBaseVelocity(body, vel, omega, physicsClientId=self.client)
-
-    def _set_recorded(self, e: int, flight, index: int) -> None:
-        pos, quat, vel, omega = flight.pose(index)
-        d = e * self.drones_per_env + 1
-        self.pos[d], self.quat[d], self.vel[d], self.omega[d] = np.add(pos, self.origins[e]), quat, vel, omega
-        self.rot[d] = np.asarray(pb.getMatrixFromQuaternion(quat))
-        self._state_cache.clear()
 
     def rival_hit_gate(self, e: int) -> bool:
         """Whether env ``e``'s live rival touches a gate or an obstacle (its flight then ends)."""
