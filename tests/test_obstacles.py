@@ -50,26 +50,30 @@ def test_layouts_are_reproducible_from_the_env_seed_and_none_draws_nothing():
     assert with_obstacles["state"].shape == obs["state"].shape  # never in the state vector
 
 
-@pytest.mark.parametrize("kind", ["static", "dynamic"])
+@pytest.mark.parametrize("kind", ["static", "dynamic", "mixed"])
 @pytest.mark.parametrize("track", ["soccer_easy", "soccer_medium", "random"])
 def test_obstacles_block_legs_and_stay_clear_of_every_gate(kind, track):
     params = build(ObstacleParams, {"kind": kind}, "obstacles")
+    moving = []
     for t, layout in _layouts(kind, track, range(30)):
         assert layout, "every layout of these tracks has obstacles"
         for ob in layout:
+            moving.append(ob.moves)
             assert all(footprint_distance(g.centre, ob) >= params.gate_clearance_m for g in t.gates)
             # the obstacle (or its sweep) crosses the straight line of one leg
             legs = [(a.centre, b.centre) for a, b in zip(t.gates, t.gates[1:] + t.gates[:1])]
             crossed = [min(footprint_distance(a + f * (b - a), ob) for f in np.linspace(0, 1, 101)) < 0 for a, b in legs]
             assert any(crossed)
-            if kind == "static":
+            if not ob.moves:
                 a, b = legs[crossed.index(True)]
                 frac = np.dot(ob.centre[:2] - a[:2], (b - a)[:2]) / np.dot((b - a)[:2], (b - a)[:2])
                 line_z = a[2] + frac * (b[2] - a[2])
                 assert 2 * ob.half_extents[2] > line_z + 0.95  # taller than the line it blocks
             else:
                 speed = ob.amplitude * (2 * math.pi if ob.motion == "periodic" else 4.0) / ob.period
-                assert ob.moves and speed <= params.max_speed + 1e-9
+                assert speed <= params.max_speed + 1e-9
+    share = {"static": 0.0, "dynamic": 1.0, "mixed": params.moving_fraction}[kind]
+    assert abs(np.mean(moving) - share) < 0.15, f"{np.mean(moving):.2f} of the obstacles move"
 
 
 def test_the_lidar_sees_an_obstacle_as_its_own_class_and_hitting_it_ends_the_episode_as_obstacle():
@@ -150,7 +154,7 @@ def test_the_obstacles_group_yaml_equals_the_code_defaults_and_bad_values_are_re
     defaults = to_dict(ObstacleParams())
     assert {**static["obstacles"], "kind": "none"} == yaml.safe_load(yaml.safe_dump(defaults))
     assert static["env"]["world"]["wind"]["enabled"] is True  # gusts on in the obstacle tasks
-    with pytest.raises(ValueError, match="obstacles.kind must be one of .*'none', 'static', 'dynamic'.*got 'moving'"):
+    with pytest.raises(ValueError, match="obstacles.kind must be one of .*'none', 'static', 'dynamic', 'mixed'.*got 'moving'"):
         build(ObstacleParams, {"kind": "moving"}, "obstacles")
     with pytest.raises(ValueError, match=r"obstacles.shapes must be a non-empty list of .*got \['cone'\]"):
         build(ObstacleParams, {"shapes": ["cone"]}, "obstacles")

@@ -1,7 +1,8 @@
 """Obstacles on the course that only the LiDAR sees: layouts drawn per episode, and their motion.
 
 ``obstacles.kind`` (``conf/obstacles/``): ``none`` (the default of every task before obstacles existed: it
-draws nothing, so the random streams stay as they were), ``static`` or ``dynamic``. A layout is drawn from
+draws nothing, so the random streams stay as they were), ``static``, ``dynamic`` or ``mixed`` (each
+obstacle of a layout moves with probability ``moving_fraction``, else stands, so an episode holds both). A layout is drawn from
 the env's generator at every reset (reproducible from the env's seed) by ``draw_layout``:
 
 - **static**: ``count`` bodies standing on the ground, each placed on a different leg of the lap (the
@@ -28,7 +29,7 @@ import numpy as np
 
 from .track import Track
 
-KINDS = ("none", "static", "dynamic")
+KINDS = ("none", "static", "dynamic", "mixed")
 SHAPES = ("pillar", "panel", "box")
 MOTIONS = ("periodic", "straight")
 
@@ -37,7 +38,7 @@ MOTIONS = ("periodic", "straight")
 class ObstacleParams:
     """How many obstacles, of what sizes, how they move (``conf/obstacles/*.yaml``; the module docstring)."""
 
-    kind: str = "none"  # none | static | dynamic
+    kind: str = "none"  # none | static | dynamic | mixed
     count: int = 4  # per episode, each on a different leg of the lap (fewer if the track has fewer long legs)
     shapes: tuple[str, ...] = SHAPES  # static: drawn uniformly
     radius_m: tuple[float, float] = (0.3, 0.8)  # pillar and sphere radius, half a box's side
@@ -49,6 +50,7 @@ class ObstacleParams:
     max_speed: float = 4.0  # m/s, dynamic
     amplitude_m: tuple[float, float] = (1.5, 3.0)  # dynamic: half the sweep
     cross_angle_deg: float = 30.0  # dynamic: the sweep is turned 90 +- this from the leg
+    moving_fraction: float = 0.5  # mixed: the chance that an obstacle is a moving sphere
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -70,6 +72,8 @@ class ObstacleParams:
                 raise ValueError(f"obstacles.{name} must be a finite number >= 0, got {getattr(self, name)}")
         if not (math.isfinite(self.max_speed) and self.max_speed > 0):
             raise ValueError(f"obstacles.max_speed must be > 0 (m/s), got {self.max_speed}")
+        if not 0 <= self.moving_fraction <= 1:
+            raise ValueError(f"obstacles.moving_fraction must be in [0, 1], got {self.moving_fraction}")
         if not 0 <= self.cross_angle_deg < 90:
             raise ValueError(f"obstacles.cross_angle_deg must be in [0, 90), got {self.cross_angle_deg}")
         self.shapes, self.motions = tuple(self.shapes), tuple(self.motions)
@@ -170,7 +174,8 @@ def _draw_one(track: Track, leg: int, params: ObstacleParams, rng: np.random.Gen
     offset = rng.uniform(-params.lateral_offset_m, params.lateral_offset_m)
     leg_yaw = math.atan2(heading[1], heading[0])
     r = rng.uniform(*params.radius_m)
-    if params.kind == "dynamic":
+    moving = params.kind == "dynamic" or (params.kind == "mixed" and rng.random() < params.moving_fraction)
+    if moving:
         motion = params.motions[int(rng.integers(len(params.motions)))]
         amplitude = rng.uniform(*params.amplitude_m)
         turn = math.radians(90.0 + rng.uniform(-params.cross_angle_deg, params.cross_angle_deg))

@@ -14,6 +14,7 @@ obstacles:
   max_speed: 4.0                 # m/s, dynamic only
   amplitude_m: [1.5, 3.0]        # half the sweep, dynamic only
   cross_angle_deg: 30.0          # the sweep is turned 90 +- this from the leg, dynamic only
+  moving_fraction: 0.5           # the chance that an obstacle moves, mixed only
 env:
   world:
     wind:
