@@ -45,6 +45,16 @@ def test_demonstrations_hold_observations_and_clean_teacher_labels(num_envs):
     assert float(labels[:, 0].mean()) > 0.3  # the gates are straight ahead: the teacher flies forwards
 
 
+def test_two_workers_report_their_frames_while_they_collect():
+    """The warm start's progress bar counts frames across the spawned workers (a shared counter, read ~1/s)."""
+    seen = []
+    params = WarmStartParams(frames=3000, action_noise=0.05)
+    demos = collect_demonstrations(EnvFactory(CFG, num_envs=4), params, ["state"], frames=3000, seed=0, workers=2,
+                                   on_frames=seen.append)
+    assert demos.shape == (3000,)
+    assert seen == sorted(seen) and 0 < seen[-1] <= 3000 + 2 * 4  # a batch may overshoot its worker's share
+
+
 @pytest.mark.parametrize("num_envs", [None, 8])
 def test_dagger_student_flies_through_both_gates(num_envs):
     """One env, or a batch of 8 races with one teacher each (a finished race resets alone)."""

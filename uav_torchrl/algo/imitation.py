@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import copy
 import multiprocessing as mp
-from concurrent.futures import ProcessPoolExecutor
+import time
+from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +28,17 @@ from .config import WarmStartParams
 __all__ = ["collect_demonstrations", "dagger", "fit_actor", "load_demonstrations", "save_demonstrations", "TEACHER_KEY"]
 
 TEACHER_KEY = "teacher_action"
+_frames_done = None  # a worker's shared counter of the frames collected so far (set by _start_worker)
 
 
-def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: int, student=None) -> TensorDict:
+def _start_worker(counter) -> None:
+    global _frames_done
+    die_with_parent()
+    _frames_done = counter
+
+
+def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: int, student=None,
+             on_frames=None) -> TensorDict:
     """``frames`` observations labelled by the teacher; the teacher flies (``student=None``) or the student does
     (its deterministic action), with ``params.action_noise`` on the executed action either way.
 
@@ -43,7 +52,7 @@ def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: i
     teachers = [BaselinePolicy(race, RivalParams(max_speed=params.teacher_speed, max_accel=params.teacher_accel),
                                tracking="path") for race in env.base_env.races]
     rng = np.random.default_rng(seed)
-    rows, count = [], 0
+    rows, count, reported = [], 0, time.monotonic()
     env.set_seed(seed)
     td = env.reset()
     for teacher in teachers:
@@ -63,6 +72,12 @@ def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: i
             obs[TEACHER_KEY] = torch.as_tensor(label)
             rows.append(obs)
             count += obs.shape[0]
+            if _frames_done is not None:  # in a pool's worker: the parent reports the sum
+                with _frames_done.get_lock():
+                    _frames_done.value += obs.shape[0]
+            elif on_frames is not None and time.monotonic() > reported + 1.0:
+                on_frames(count)
+                reported = time.monotonic()
             td["action"] = torch.as_tensor(executed)
             td, td_next = env.step_and_maybe_reset(td)
             done = td["next", "done"].reshape(-1)
@@ -75,27 +90,38 @@ def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: i
 
 
 def collect_demonstrations(make_env, params: WarmStartParams, keys: list, frames: int, seed: int, workers: int = 2,
-                           student=None) -> TensorDict:
+                           student=None, on_frames=None) -> TensorDict:
     """``frames`` observations (the entries ``keys``, e.g. the actor's ``in_keys``) with the teacher's action
     under ``"teacher_action"``, flown by the teacher or by ``student``.
 
     ``make_env`` builds the training env (a picklable ``EnvFactory``, transforms included; one env or a
     batch, ``num_envs``); ``workers`` processes collect a share each (spawned: TorchRL forbids fork after
     import). On any exception, an interrupt or a dead worker included, the workers are killed before it
-    propagates.
+    propagates. ``on_frames(n)``, if given, is called about once a second with the frames collected so far.
     """
     workers = max(1, min(workers, frames))
     shares = [frames // workers + (i < frames % workers) for i in range(workers)]
     per_worker = getattr(make_env, "num_envs", None) or 1  # a batched env seeds its envs seed, seed + 1, ...
     seeds = [seed * 1000 + i * per_worker for i in range(workers)]
     if workers == 1:
-        return _collect(make_env, params, keys, shares[0], seeds[0], student)
+        return _collect(make_env, params, keys, shares[0], seeds[0], student, on_frames)
+    context = mp.get_context("spawn")
+    counter = context.Value("q", 0)
     # a dead worker: BrokenProcessPool; die_with_parent runs before a worker waits for its task, so a worker
     # whose run was killed before the task reached it does not wait forever
-    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=die_with_parent)
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker, initargs=(counter,))
     try:
-        parts = list(pool.map(_collect, [make_env] * workers, [params] * workers, [keys] * workers, shares, seeds,
-                              [student] * workers))
+        futures = [pool.submit(_collect, make_env, params, keys, share, s, student) for share, s in zip(shares, seeds)]
+        while True:
+            finished, running = wait(futures, timeout=1.0, return_when=FIRST_EXCEPTION)
+            failed = [f.exception() for f in finished if f.exception() is not None]
+            if failed:
+                raise failed[0]
+            if not running:
+                break
+            if on_frames is not None:
+                on_frames(counter.value)
+        parts = [f.result() for f in futures]
     except BaseException:  # an interrupt, a dead worker: no worker is left running
         workers_left = list(getattr(pool, "_processes", {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
@@ -106,21 +132,23 @@ def collect_demonstrations(make_env, params: WarmStartParams, keys: list, frames
 
 
 def dagger(make_env, actor, params: WarmStartParams, distribution: str, seed: int, workers: int = 2,
-           progress=None, done: list[dict] | None = None, data: TensorDict | None = None, on_round=None) -> list[dict]:
+           progress=None, done: list[dict] | None = None, data: TensorDict | None = None, on_round=None,
+           on_frames=None) -> list[dict]:
     """DAgger (Ross et al. 2011): round 0 the teacher flies, later rounds the student flies; every round's
     frames are labelled by the teacher, aggregated, and the actor is refitted on all of them.
 
     Returns one summary per round: frames so far and the final fit loss. A warm start cut off after some
     rounds continues from them: ``done`` (their summaries) and ``data`` (their frames), with ``actor`` as
     fitted after the last of them; round ``r`` always collects from the seeds of round ``r``.
-    ``on_round(rounds, data)`` is called after each round (to save them); ``progress(summary)`` too.
+    ``on_round(rounds, data)`` is called after each round (to save them); ``progress(summary)`` too;
+    ``on_frames(n)`` about once a second while a round collects (``n``: its frames so far, across the workers).
     """
     per_round = [params.frames // params.rounds + (r < params.frames % params.rounds) for r in range(params.rounds)]
     keys = list(actor.in_keys)
     rounds = list(done or [])
     for r in range(len(rounds), params.rounds):
         student = None if r == 0 else copy.deepcopy(actor).eval()
-        new = collect_demonstrations(make_env, params, keys, per_round[r], seed * 100 + r, workers, student)
+        new = collect_demonstrations(make_env, params, keys, per_round[r], seed * 100 + r, workers, student, on_frames)
         data = new if data is None else torch.cat([data, new])
         losses = fit_actor(actor, data, params, distribution)
         rounds.append({"round": r, "frames": int(data.shape[0]), "flown_by": "teacher" if r == 0 else "student",

@@ -54,17 +54,23 @@ def warm_start(make_env, actor, cfg, out_dir: Path, save_round, resumed: tuple |
     warm = cfg.algo.warm_start
     start = time.perf_counter()
     done, data = resumed if resumed is not None else ([], None)
-    bar = tqdm(total=warm.rounds, initial=len(done), dynamic_ncols=True, unit="round",
-               desc=f"warm start ({warm.frames} frames, teacher {warm.teacher_speed} m/s)")
+    bar = tqdm(total=warm.frames, initial=done[-1]["frames"] if done else 0, dynamic_ncols=True, unit="frame",
+               desc=f"warm start ({warm.rounds} round{'s' * (warm.rounds > 1)}, teacher {warm.teacher_speed} m/s)")
+    state = {"before": bar.n, "round": len(done)}  # the frames of the finished rounds, the round collecting
 
-    def progress(summary: dict) -> None:
-        bar.update(1)
-        bar.set_postfix(frames=summary["frames"], mse=f"{summary['mse']:.4f}")
+    def on_frames(n: int) -> None:
+        bar.update(max(0, min(state["before"] + n, warm.frames) - bar.n))
+        bar.set_postfix_str(f"round {state['round'] + 1}/{warm.rounds} collecting")
+
+    def progress(summary: dict) -> None:  # after a round's fit
+        state.update(before=summary["frames"], round=summary["round"] + 1)
+        bar.update(summary["frames"] - bar.n)
+        bar.set_postfix_str(f"round {summary['round'] + 1}/{warm.rounds} fitted, mse={summary['mse']:.4f}")
 
     try:
         rounds = dagger(make_env, actor, warm, cfg.model.distribution, seed=cfg.seed,
                         workers=max(1, cfg.collector.workers), progress=progress, done=done, data=data,
-                        on_round=save_round)
+                        on_round=save_round, on_frames=on_frames)
     finally:
         bar.close()
     atomic_write_json(out_dir / "warm_start.json", {"rounds": rounds, "seconds": round(time.perf_counter() - start, 1),
