@@ -1,5 +1,5 @@
 # @package _global_
-# The full chain for the obstacle tasks (obstacles=static|dynamic): the same as full.yaml, with the
+# The full chain for the obstacle tasks (obstacles=static|dynamic|mixed): the same as full.yaml, with the
 # segmentation net that also knows obstacles (transforms/weights/segment_obstacles.pt: the shipped net's
 # frozen encoder, its head trained again with a fourth class on obstacle scans, docs/obstacles.md), keeping
 # gates, drones and obstacles. The encoder, hence the features' meaning, is the shipped one. Last, ObstacleSectors.
