@@ -32,7 +32,17 @@ def tiny(out: Path, total: int, *extra: str) -> list[str]:
             f"hydra.run.dir={out}", *extra]
 
 
-def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path):
+@pytest.fixture(scope="module")
+def straight_run(tmp_path_factory) -> Path:
+    """A 768-frame run without interruption: what a resumed run and a staged run must reproduce."""
+    straight = tmp_path_factory.mktemp("straight") / "run"
+    proc = uav_train(*tiny(straight, 768, "collector.reset_each_batch=true"), cwd=straight.parent)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return straight
+
+
+@pytest.mark.xdist_group("straight_run")  # one worker runs the tests that share the run, and builds it once
+def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path, straight_run):
     out = tmp_path / "run"
     first = uav_train(*tiny(out, 512, "collector.reset_each_batch=true"), cwd=tmp_path)
     assert first.returncode == 0, first.stderr[-3000:]
@@ -50,9 +60,7 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path):
                         f"resume={out / 'checkpoints' / 'last.pt'}", cwd=tmp_path)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert json.loads((resumed_dir / "summary.json").read_text())["frames"] == 768
-    straight_dir = tmp_path / "straight"
-    straight = uav_train(*tiny(straight_dir, 768, "collector.reset_each_batch=true"), cwd=tmp_path)
-    assert straight.returncode == 0, straight.stderr[-3000:]
+    straight_dir = straight_run
     # the resumed run's third batch is the uninterrupted run's third batch
     a = (resumed_dir / "metrics.csv").read_text().splitlines()[-1].split(",")
     b = (straight_dir / "metrics.csv").read_text().splitlines()[-1].split(",")
@@ -102,6 +110,8 @@ def test_bad_overrides_fail_clearly(tmp_path):
         (["train.eval_env={spawn: sky}"], 2, "env.spawn must be one of"),
         (["model=pointnet", "model.encoder.pretrained=null"], 2, "model.encoder.freeze=true needs"),
         (["collector.envs_per_worker=3", "collector.frames_per_batch=256"], 2, "multiple of the envs it collects from"),
+        (["collector.total_frames=768", "collector.frames_per_batch=256", "train.stages=[{from_frames:900}]"], 2,
+         "train.stages[0].from_frames=900 must lie between"),
     ]
     for i, (overrides, code, message) in enumerate(table):
         got, err = run_main(main, *overrides, f"hydra.run.dir={tmp_path / str(i)}")
@@ -355,12 +365,12 @@ def test_multi_process_collection_lets_episodes_run_across_batches(tmp_path):
     assert sum(int(r["train/episodes"]) for r in rows) >= 8, [r["train/episodes"] for r in rows]
 
 
-def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path):
+@pytest.mark.xdist_group("straight_run")
+def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path, straight_run):
     """train.stages: with no override, two stages give the uninterrupted run's weights (the resume is exact);
     an override applies from its frame on; the run's best.pt and final.pt are its stages'; rerunning the
     command skips the finished stages."""
-    straight = tmp_path / "straight"
-    assert uav_train(*tiny(straight, 768, "collector.reset_each_batch=true"), cwd=tmp_path).returncode == 0
+    straight = straight_run
     staged = tmp_path / "staged"
     args = tiny(staged, 768, "collector.reset_each_batch=true", "train.stages=[{from_frames:512}]")
     proc = uav_train(*args, cwd=tmp_path)
@@ -381,5 +391,3 @@ def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path
     assert [c["env"]["spawn"] for c in configs] == ["start", "random_segment"]
     stage_bests = [p for p in sorted(switched.glob("stage*/checkpoints/best.pt"))]
     assert stage_bests and (switched / "checkpoints" / "best.pt").read_bytes() == stage_bests[-1].read_bytes()
-    bad = uav_train(*tiny(tmp_path / "bad", 768, "train.stages=[{from_frames:900}]"), cwd=tmp_path)
-    assert bad.returncode == 2 and "train.stages[0].from_frames=900 must lie between" in bad.stderr
