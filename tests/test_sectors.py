@@ -88,3 +88,49 @@ def test_the_obstacle_class_is_the_segmentation_nets_fourth():
     from transforms.pointnet import WEIGHTS_DIR
 
     assert OBSTACLE_CLASS == 3 and load_segmentation_model(WEIGHTS_DIR / "segment_obstacles.pt").num_classes == 4
+
+
+def test_sector_frames_stack_the_last_scans_in_the_env_and_a_reset_refills_them():
+    """model.sector_frames=3: the env stacks the last 3 scans' sectors (oldest first) after the chain, so that
+    the heads see a moving obstacle move; each step shifts the stack by one scan, a reset fills it with the
+    reset's scan (in a batch, only the envs reset), and the heads read 27 sector inputs."""
+    from uav_torchrl.envs.torchrl_env import EnvFactory
+    from uav_torchrl.models.encoder import policy_pipeline
+
+    chain = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "transforms" / "obstacles.yaml"))["transforms"]
+    model = ModelParams(sectors=9, sector_frames=3)
+    pipeline = policy_pipeline(chain, model)
+    assert pipeline[-1]["name"] == "CatFrames" and pipeline[-1]["N"] == 3
+    env = EnvFactory({"obstacles": {"kind": "dynamic"}, "rival": {"enabled": False}, "env": {"time_limit_s": 2.0}},
+                     pipeline=pipeline, num_envs=2)()
+    assert env.observation_spec[SECTORS_KEY].shape == (2, 27)
+    td = env.reset()
+    previous = td[SECTORS_KEY].reshape(2, 3, 9)
+    assert torch.equal(previous[:, 0], previous[:, 2])
+    act = torch.tensor([[0.8, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]])  # env 1 hovers, env 0 flies on
+    seen, resets = 0.0, 0
+    for _ in range(60):
+        td["action"] = act
+        stepped, td = env.step_and_maybe_reset(td)
+        stacked = stepped["next", *SECTORS_KEY].reshape(2, 3, 9)
+        done = stepped["next", "done"].reshape(-1)
+        for e in range(2):
+            assert torch.equal(stacked[e, :2], previous[e, 1:])  # shifted by one scan, the new scan last
+            if done[e]:
+                resets += 1
+                now = td[SECTORS_KEY].reshape(2, 3, 9)[e]
+                assert torch.equal(now[0], now[1]) and torch.equal(now[1], now[2])
+        seen += float(stacked[:, 2].sum())
+        previous = td[SECTORS_KEY].reshape(2, 3, 9)
+    assert seen > 0 and resets >= 1  # some obstacle was seen; at least one env reset (2 s episodes)
+    actor, _ = make_actor_critic(25, model)
+    assert gaussian_head(actor).head.net[0].in_features == 25 + 256 + 27
+    with pytest.raises(ValueError, match="model.sector_frames=3 stacks the sector input: it needs model.sectors > 0"):
+        ModelParams(sector_frames=3)
+    from uav_torchrl.export.program import _stage
+
+    with pytest.raises(ValueError, match="an exported program takes one scan and keeps no memory"):
+        _stage(build_pipeline(pipeline[-1:])[0], compact=False)  # uav-export refuses it, naming why
+    with pytest.raises(ValueError, match=r"transforms\[1\] \(VoxelDownsample\) comes after a memory stage"):
+        build_pipeline([{"name": "CatFrames", "N": 2, "dim": -1, "in_keys": [["lidar", "sectors"]]},
+                        {"name": "VoxelDownsample"}])

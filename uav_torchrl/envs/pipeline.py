@@ -1,7 +1,9 @@
 """Point-cloud transform chains from config: a list of ``{name: <Transform>, ...kwargs}`` entries.
 
 ``pretrained: true`` in an entry builds the transform with its ``pretrained(**kwargs)`` constructor
-(shipped weights). Names are the public classes of the ``transforms`` package.
+(shipped weights). Names are the public classes of the ``transforms`` package, and TorchRL's ``CatFrames``
+(the memory of a chain's output over the last steps: it runs after the chain, at every step, see
+``split_memory``).
 """
 
 from __future__ import annotations
@@ -10,7 +12,8 @@ import transforms as T
 from transforms import DENOISE_WEIGHTS, ENCODER_FILE, SEGMENT_FILE
 
 AVAILABLE = ("LidarNoise", "VoxelDownsample", "GroundRemoval", "ScoreDenoise", "PointSegmentation", "PointNetFeatures",
-             "ObstacleSectors")
+             "ObstacleSectors", "CatFrames")
+MEMORY = ("CatFrames",)  # stateful over steps: never inside NewScansOnly, always at the end of the chain
 SHIPPED_FILES = {"ScoreDenoise": DENOISE_WEIGHTS.name, "PointSegmentation": SEGMENT_FILE, "PointNetFeatures": ENCODER_FILE}
 
 
@@ -22,14 +25,17 @@ def shipped_weights_read(spec: list[dict]) -> set[str]:
 
 def build_pipeline(spec: list[dict]) -> list:
     """The transforms of ``spec`` in order; unknown names or arguments raise ``ValueError``."""
+    from torchrl.envs.transforms import CatFrames
+
     out = []
     for i, entry in enumerate(spec):
         entry = dict(entry)
         name = entry.pop("name", None)
-        if name not in AVAILABLE or not hasattr(T, name):
-            have = [n for n in AVAILABLE if hasattr(T, n)]
-            raise ValueError(f"transforms[{i}]: unknown transform {name!r}; available: {have}")
-        cls = getattr(T, name)
+        if name not in AVAILABLE:
+            raise ValueError(f"transforms[{i}]: unknown transform {name!r}; available: {list(AVAILABLE)}")
+        if name not in MEMORY and any(e.get("name") in MEMORY for e in spec[:i]):
+            raise ValueError(f"transforms[{i}] ({name}) comes after a memory stage ({', '.join(MEMORY)}): those go last")
+        cls = CatFrames if name == "CatFrames" else getattr(T, name)
         for keys in ("in_keys", "out_keys"):  # YAML gives nested keys as lists: TorchRL wants tuples
             if keys in entry:
                 entry[keys] = [tuple(k) if isinstance(k, (list, tuple)) else k for k in entry[keys]]
@@ -39,3 +45,12 @@ def build_pipeline(spec: list[dict]) -> list:
         except TypeError as exc:
             raise ValueError(f"transforms[{i}] ({name}): {exc}") from exc
     return out
+
+
+def split_memory(chain: list) -> tuple[list, list]:
+    """``(per_scan, memory)``: the built chain's transforms that run once per new scan, and its trailing
+    memory stages (``CatFrames``), which must see every step to stack the right frames."""
+    from torchrl.envs.transforms import CatFrames
+
+    cut = next((i for i, t in enumerate(chain) if isinstance(t, CatFrames)), len(chain))
+    return chain[:cut], chain[cut:]

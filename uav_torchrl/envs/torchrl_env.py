@@ -134,11 +134,15 @@ class EnvFactory:
         if self.pipeline:
             from transforms import NewScansOnly
 
-            from .pipeline import build_pipeline
+            from .pipeline import build_pipeline, split_memory
 
             # one chain pass per new scan: a held scan (lidar.rate_hz below the control rate) and the envs
-            # that are not reset at a partial reset keep their outputs
-            env.append_transform(NewScansOnly(*build_pipeline(self.pipeline)))
+            # that are not reset at a partial reset keep their outputs; a memory stage sees every step
+            per_scan, memory = split_memory(build_pipeline(self.pipeline))
+            if per_scan:
+                env.append_transform(NewScansOnly(*per_scan))
+            for t in memory:
+                env.append_transform(t)
         return env
 
 

@@ -73,24 +73,27 @@ def _writes_features(chain: list[dict]) -> bool:
 
 def policy_pipeline(chain: list[dict] | None, model) -> list[dict]:
     """The env's transform chain for a policy with ``model`` (``ModelParams``): ``chain`` plus, for a frozen
-    encoder, the ``PointNetFeatures`` stage that writes ``("lidar", "features")``.
+    encoder, the ``PointNetFeatures`` stage that writes ``("lidar", "features")``, and last, for
+    ``model.sector_frames > 1``, TorchRL's ``CatFrames`` stacking the last scans' ``("lidar", "sectors")``.
 
     A chain that already writes the features (``PointSegmentation`` with a third out key: the shipped
     segmentation net's encoder IS the shipped encoder, so one pass gives labels and features) keeps them
     when the encoder is the shipped one; any other encoder file gets its own stage.
     """
     chain = list(chain or [])
+    memory = [{"name": "CatFrames", "N": model.sector_frames, "dim": -1, "in_keys": [["lidar", "sectors"]]}
+              ] if model.sector_frames > 1 else []
     if not model.use_features or not model.encoder.freeze:
-        return chain
+        return chain + memory
     enc = model.encoder
     if enc.pretrained == SHIPPED and _writes_features(chain):
-        return chain
+        return chain + memory
     stage = {"name": "PointNetFeatures", "in_keys": [list(k) for k in enc.keys], "out_keys": [list(FEATURES_KEY)]}
     if enc.pretrained == SHIPPED:
         stage["pretrained"] = True  # PointNetFeatures.pretrained(): transforms/weights/pointnet_encoder.pt
     else:
         stage["weights"] = enc.pretrained
-    return chain + [stage]
+    return chain + [stage] + memory
 
 
 def weights_read(pipeline: list[dict], model) -> set[str]:

@@ -2,7 +2,7 @@
 
 In: ``"state"`` (..., S); with ``use_features``, ``("lidar", "features")`` (..., F); with ``sectors=K > 0``,
 ``("lidar", "sectors")`` (..., K), the nearest segmented obstacle per bearing sector (``transforms.ObstacleSectors``,
-written in the env's chain). The features are written in the env
+written in the env's chain; (..., K * T) with ``sector_frames=T``: the last T scans' sectors). The features are written in the env
 by the frozen pretrained encoder (``model.encoder.freeze=true``: once per frame, not once per PPO epoch),
 or by an encoder module inside the actor and critic that PPO trains end to end (``freeze=false``;
 ``models/encoder.py``). Out: the actor writes ``loc``, ``scale``, ``action`` (..., 4) and ``action_log_prob``;
@@ -62,6 +62,9 @@ class ModelParams:
     # features' size; < 1 damps that (the raw-cloud ablation collapsed at its first actor update)
     feature_scale: float = 1.0
     sectors: int = 0  # > 0: also read ("lidar", "sectors") of this size (the chain's ObstacleSectors), unscaled
+    # > 1: read the last this many sector vectors, oldest first (the env stacks them: TorchRL's CatFrames
+    # after the chain), so that the heads can tell a moving obstacle's motion from one scan to the next
+    sector_frames: int = 1
     std: StdSchedule = field(default_factory=StdSchedule)
     encoder: EncoderParams = field(default_factory=EncoderParams)
 
@@ -74,11 +77,20 @@ class ModelParams:
             raise ValueError(f"model.feature_scale must be > 0, got {self.feature_scale}")
         if isinstance(self.sectors, bool) or not isinstance(self.sectors, int) or self.sectors < 0:
             raise ValueError(f"model.sectors must be an integer >= 0 (0: no sector input), got {self.sectors!r}")
+        if isinstance(self.sector_frames, bool) or not isinstance(self.sector_frames, int) or not 1 <= self.sector_frames <= 16:
+            raise ValueError(f"model.sector_frames must be an integer in [1, 16], got {self.sector_frames!r}")
+        if self.sector_frames > 1 and not self.sectors:
+            raise ValueError(f"model.sector_frames={self.sector_frames} stacks the sector input: it needs model.sectors > 0")
 
     @property
     def input_keys(self) -> list:
         """The observation keys the heads read, in order: the state, then the features, then the sectors."""
         return ["state"] + ([FEATURES_KEY] if self.use_features else []) + ([SECTORS_KEY] if self.sectors else [])
+
+    @property
+    def sector_inputs(self) -> int:
+        """How many sector values the heads read: ``sectors`` per scan, of ``sector_frames`` scans."""
+        return self.sectors * self.sector_frames
 
 
 def state_scale(state_dim: int) -> torch.Tensor:
@@ -156,7 +168,7 @@ def make_actor_critic(state_dim: int, params: ModelParams) -> tuple[Probabilisti
     """The PPO actor (``ProbabilisticActor``) and critic (``ValueOperator``)."""
     in_keys = params.input_keys
     feat = params.feature_dim if params.use_features else 0
-    head = lambda out: Head(state_dim, feat, params.hidden, out, params.feature_scale, params.sectors)  # noqa: E731
+    head = lambda out: Head(state_dim, feat, params.hidden, out, params.feature_scale, params.sector_inputs)  # noqa: E731
     gaussian = GaussianHead(head(4), 4, params.std)
     module = TensorDictModule(gaussian, in_keys=in_keys, out_keys=["loc", "scale"])
     critic = ValueOperator(head(1), in_keys=in_keys)
