@@ -88,6 +88,22 @@ def test_a_signal_inside_a_held_block_is_raised_when_the_block_ends(signum):
         stop.restore()
 
 
+def test_sigterm_while_the_collector_starts_its_workers_stops_cleanly_and_does_not_hang(tmp_path):
+    """Between the warm start and the first batch the collector spawns its workers (seconds): a signal there
+    ends the run with one line, no worker left, and a process that exits (TorchRL's weight-sync scheme of a
+    half-built collector used to block the interpreter's exit for ever)."""
+    run = tmp_path / "run"
+    overrides = [o.replace("collector=sync", "collector=multi_sync") for o in tiny(run, 100_000)]
+    proc = start_train(*overrides, "collector.workers=2", cwd=tmp_path)
+    wait_for(lambda: status(run).get("phase") == "start_collector", 120, "the collector's start")
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err[-2000:]
+    assert err.strip().splitlines()[-1].startswith("uav-train: interrupted (SIGTERM) while the collector started")
+    assert status(run)["phase"] == "done" and status(run)["interrupted"] is True
+    wait_for(lambda: not group_alive(proc.pid), 10, "the workers to exit")
+
+
 def test_sigint_in_the_ppo_loop_saves_last_and_leaves_no_worker(tmp_path):
     run = tmp_path / "run"
     overrides = [o.replace("collector=sync", "collector=multi_sync") for o in tiny(run, 100_000)]

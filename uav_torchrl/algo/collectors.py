@@ -26,15 +26,22 @@ def make_collector(params: CollectorParams, make_env: Callable, policy, total_fr
     if params.kind == "sync":
         return Collector(make_env, policy, auto_register_policy_transforms=False, **common)
     if params.kind == "multi_sync":
-        return MultiSyncCollector(
-            [make_env] * params.workers,
-            policy,
-            num_threads=1,
-            weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)},
-            auto_register_policy_transforms=False,
-            cat_results="stack",
-            **common,
-        )
+        scheme = SharedMemWeightSyncScheme(atomic=True)
+        try:
+            return MultiSyncCollector(
+                [make_env] * params.workers,
+                policy,
+                num_threads=1,
+                weight_sync_schemes={"policy": scheme},
+                auto_register_policy_transforms=False,
+                cat_results="stack",
+                **common,
+            )
+        except BaseException:
+            # a collector cut off while its workers start (a signal, a failed worker) leaves the scheme to its
+            # __del__, which at interpreter exit blocks for ever starting a queue thread: shut it down now
+            scheme.shutdown()
+            raise
     from torchrl.collectors.distributed import RayCollector  # optional extra [distributed]
 
     return RayCollector(

@@ -23,7 +23,7 @@ import torch
 
 from ..files.atomic import atomic_write_json
 
-PHASES = ("start", "warm_start", "collect", "update", "evaluate", "checkpoint", "done")
+PHASES = ("start", "warm_start", "start_collector", "collect", "update", "evaluate", "checkpoint", "done")
 
 
 class TrainingDiverged(RuntimeError):

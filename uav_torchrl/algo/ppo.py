@@ -179,7 +179,7 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
     total = cfg.collector.total_frames
     if frames >= total:
         raise ValueError(f"resume checkpoint is already at {frames} frames >= collector.total_frames={total}")
-    collector = make_collector(cfg.collector, train_env, actor, total_frames=total - frames, device=str(device))
+    collector = logger = None
 
     def seed_next_batch(first: bool = False) -> None:
         # batch k is collected (and trained on) from seeds derived from (seed, k), so a resumed run
@@ -190,12 +190,25 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
         if first or cfg.collector.kind == "sync":
             collector.set_seed(cfg.seed * 1_000_003 + batches)
 
-    seed_next_batch(first=True)
-    logger = MetricsLogger(out_dir, experiment_loggers(out_dir, cfg.logger, out_dir.name, config))
-    eval_config = {**config, "env": to_dict(cfg.eval_env_params())}
-    # the periodic evaluation flies its episodes as one batch when the training envs are batched
-    eval_batch = min(cfg.train.eval_episodes, cfg.collector.envs_per_worker)
-    eval_env = EnvFactory(eval_config, pipeline=pipeline, num_envs=eval_batch if eval_batch > 1 else None)()
+    status.set("start_collector", frames, batches)
+    try:  # a signal while the workers start (seconds): stop here, nothing is lost, no half-built collector is left
+        collector = make_collector(cfg.collector, train_env, actor, total_frames=total - frames, device=str(device))
+        seed_next_batch(first=True)
+        logger = MetricsLogger(out_dir, experiment_loggers(out_dir, cfg.logger, out_dir.name, config))
+        eval_config = {**config, "env": to_dict(cfg.eval_env_params())}
+        # the periodic evaluation flies its episodes as one batch when the training envs are batched
+        eval_batch = min(cfg.train.eval_episodes, cfg.collector.envs_per_worker)
+        eval_env = EnvFactory(eval_config, pipeline=pipeline, num_envs=eval_batch if eval_batch > 1 else None)()
+    except BaseException:
+        _close_run(*(f for f in (logger and logger.close, collector and collector.shutdown) if f))
+        if not stop.requested:  # TorchRL may turn the signal's KeyboardInterrupt into another error on its way out
+            raise
+        last = ckpt_dir / "last.pt"
+        how = f"resume={last} continues the run" if last.is_file() else "nothing was trained yet: run the command again"
+        print(f"uav-train: interrupted ({stop.signal_name or 'SIGINT'}) while the collector started, at {frames} "
+              f"frames; {how}", file=sys.stderr)
+        status.set("done", frames, batches, interrupted=True)
+        return {"frames": frames, "batches": batches, "interrupted": True}
     next_eval = (frames // cfg.train.eval_every_frames + 1) * cfg.train.eval_every_frames
     next_ckpt = (frames // cfg.train.checkpoint_every_frames + 1) * cfg.train.checkpoint_every_frames
     bar = tqdm(total=total, initial=frames, unit="frame", desc="train", dynamic_ncols=True)
