@@ -1,0 +1,3 @@
+- experiment=obstacles
+- obstacles=mixed
+- seed=1
