@@ -15,6 +15,10 @@ from pathlib import Path
 
 import pytest
 
+# one xdist worker runs this module (--dist loadgroup): the wheel is built once, and two builds at once in
+# the same source tree collide in its build/ folder ("File exists: build/bdist...")
+pytestmark = pytest.mark.xdist_group("wheel")
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE_CONF = ROOT / "uav_torchrl" / "conf"
 
