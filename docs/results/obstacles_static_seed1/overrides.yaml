@@ -1,0 +1,2 @@
+- experiment=obstacles
+- seed=1
