@@ -99,7 +99,11 @@ def test_sigterm_while_the_collector_starts_its_workers_stops_cleanly_and_does_n
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err[-2000:]
-    assert err.strip().splitlines()[-1].startswith("uav-train: interrupted (SIGTERM) while the collector started")
+    # one line of the run says it, with no traceback of its own (a worker cut off while it unpickles its
+    # task may print its own error, and multiprocessing's resource tracker a warning on its semaphores)
+    assert any(line.startswith("uav-train: interrupted (SIGTERM) while the collector started")
+               for line in err.splitlines()) and "uav_torchrl" not in err.split("Traceback")[-1], err[-2000:]
+    assert all("spawn_main" in tb or "resource_tracker" in tb for tb in err.split("Traceback")[1:]), err[-2000:]
     assert status(run)["phase"] == "done" and status(run)["interrupted"] is True
     wait_for(lambda: not group_alive(proc.pid), 10, "the workers to exit")
 
