@@ -47,10 +47,13 @@ def build_pipeline(spec: list[dict]) -> list:
     return out
 
 
+def is_memory(transform) -> bool:
+    """Whether a built stage is a memory stage (``MEMORY``: stateful over steps)."""
+    return type(transform).__name__ in MEMORY
+
+
 def split_memory(chain: list) -> tuple[list, list]:
     """``(per_scan, memory)``: the built chain's transforms that run once per new scan, and its trailing
     memory stages (``CatFrames``), which must see every step to stack the right frames."""
-    from torchrl.envs.transforms import CatFrames
-
-    cut = next((i for i, t in enumerate(chain) if isinstance(t, CatFrames)), len(chain))
+    cut = next((i for i, t in enumerate(chain) if is_memory(t)), len(chain))
     return chain[:cut], chain[cut:]

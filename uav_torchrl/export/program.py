@@ -105,7 +105,9 @@ def _stage(t, compact: bool) -> nn.Module | None:
         return _Features(t.encoder, t.in_keys, t.out_keys[0])
     if isinstance(t, ObstacleSectors):
         return _Sectors(t)
-    if type(t).__name__ == "CatFrames":
+    from ..envs.pipeline import is_memory  # lazily: uav_torchrl.envs loads pybullet
+
+    if is_memory(t):
         raise ValueError("model.sector_frames > 1 stacks the sectors of the last scans (CatFrames): an exported "
                          "program takes one scan and keeps no memory; export a policy with model.sector_frames=1")
     raise ValueError(f"{type(t).__name__} has no exportable path; exportable: VoxelDownsample, ScoreDenoise, "
