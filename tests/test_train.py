@@ -78,6 +78,26 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path, straight_ru
 
     assert rows(out, 2) == rows(straight_dir, 2) and len(rows(out, 2)) == 2
 
+    # the same command into the same folder continues the run there (to a larger total_frames here), as
+    # resume= did; once finished, it does nothing; a changed config is refused and nothing there changes
+    again = uav_train(*tiny(out, 768, "collector.reset_each_batch=true"), cwd=tmp_path)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert f"continuing the run in {out}" in again.stdout
+    assert rows(out, 3) == rows(straight_dir, 3)
+    for k, v in load_checkpoint(out / "checkpoints" / "final.pt")["actor"].items():
+        torch.testing.assert_close(v, s[k])
+    kept = {p: p.read_bytes() for p in [out / "checkpoints" / "last.pt", out / "metrics.csv",
+                                         out / ".hydra" / "overrides.yaml"]}
+    done = uav_train(*tiny(out, 768, "collector.reset_each_batch=true"), cwd=tmp_path)
+    assert done.returncode == 0 and "is finished (768 frames" in done.stdout, done.stderr[-3000:]
+    other = uav_train(*tiny(out, 768, "collector.reset_each_batch=true", "algo.lr=0.001"), cwd=tmp_path)
+    assert other.returncode == 2
+    assert other.stderr.strip().splitlines()[-1] == (
+        f"error: run folder {out} holds another run ({out / 'checkpoints' / 'last.pt'}, 768 frames) whose config "
+        f"differs in algo.lr; choose another hydra.run.dir, or resume={out / 'checkpoints' / 'last.pt'} to "
+        "continue that run with this config")
+    assert {p: p.read_bytes() for p in kept} == kept
+
     # the trained checkpoint evaluates through uav-eval, against the baseline fields of eval.json
     ev_dir = tmp_path / "eval"
     ev = subprocess.run(

@@ -27,6 +27,7 @@ resume: null
 hydra:
   callbacks:
     run_lock: {_target_: uav_torchrl.cli.app.RunFolderLock}  # one run per folder
+    continue_run: {_target_: uav_torchrl.cli.train.ContinueRunFolder}  # a folder's own run continues; another's is refused
   run:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-train
   sweep:
