@@ -36,7 +36,7 @@ def test_compare_shifts_imitated_runs_by_their_frames_and_tables_the_evaluation(
     text = table.read_text()
     rows = {line.split("|")[1].strip(): line for line in text.splitlines()[2:]}
     # the imitated run's budget counts its 30k imitation frames; best.pt's rule picks the faster full lap
-    assert "| 38,192 | 100% @ 38,192 | 20 | 95% | 5% | 0% | 0% | 10.00 | 16.00 | 0.62x |" in rows["imitated"]
+    assert "| 38,192 | 100% @ 38,192 | 20 | 95% | 5% | 0% | 0% | 0% | 10.00 | 16.00 | 0.62x |" in rows["imitated"]
     assert "| 8,192 | 50% @ 8,192 | - |" in rows["scratch"]
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "imitated" in capsys.readouterr().out
@@ -78,7 +78,7 @@ def test_runs_under_one_label_are_seeds_of_one_arm(tmp_path, capsys):
     arms = [f"mlp={runs[0]}:{evals[0]}", f"mlp={runs[1]}:{evals[1]}", f"mlp={runs[2]}:{evals[2]}", f"other={runs[0]}"]
     assert main([*arms, "--out", str(tmp_path / "f.png"), "--table", str(tmp_path / "t.md")]) == 0
     seeds = {line.split("|")[1].strip(): line for line in (tmp_path / "t.md").read_text().split("\n\n")[1].splitlines()[2:]}
-    assert "| mlp | 3 | 100% / 90% / 100% | 97% | 3% | 0% | 10.00 / 11.00 / 10.50 | 0.62x / 0.69x / 0.66x | 0.66x |" in seeds["mlp"]
+    assert "| mlp | 3 | 100% / 90% / 100% | 58/60 (89%-99%) | 3% | 0% | 0% | 10.00 / 11.00 / 10.50 | 0.62x / 0.69x / 0.66x | 0.66x |" in seeds["mlp"]
     assert "| other | 1 | - | - |" in seeds["other"]
 
 

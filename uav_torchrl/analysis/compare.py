@@ -19,7 +19,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from ..algo.metrics import current_names  # noqa: E402
+from ..algo.metrics import current_names, wilson_interval  # noqa: E402
 from ..files.figures import save_figure  # noqa: E402
 
 __all__ = ["Arm", "load_arm", "plot_comparison", "results_table", "seeds_table"]
@@ -77,8 +77,10 @@ def load_arm(label: str, run_dir: str | Path, eval_json: str | Path | None = Non
 
 def plot_comparison(arms: list[Arm], out: str | Path, title: str = "") -> Path:
     """Save a PNG: lap completion, gates per episode and median lap time of each arm's periodic evaluation
-    vs env frames."""
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.2), dpi=110)
+    vs env frames; where arms have an ``eval.json``, a fourth panel: each label's laps over all its
+    evaluated episodes with the Wilson 95% interval, its seeds as dots."""
+    evaluated = any(a.evaluation for a in arms)
+    fig, axes = plt.subplots(1, 4 if evaluated else 3, figsize=(21 if evaluated else 16, 4.2), dpi=110)
     colours = {}  # arms sharing a label (seeds of one arm) share a colour and one legend entry
     for arm in arms:
         x = [r["frames"] for r in arm.rows]
@@ -100,8 +102,38 @@ def plot_comparison(arms: list[Arm], out: str | Path, title: str = "") -> Path:
         ax.set_xlabel("env frames (imitation + PPO; dotted: end of imitation)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower right")
+    if evaluated:
+        _plot_evaluations(axes[3], arms, colours)
     fig.suptitle(title)
     return save_figure(fig, out)
+
+
+def _by_label(arms: list[Arm]) -> dict[str, list[Arm]]:
+    groups: dict[str, list[Arm]] = {}
+    for arm in arms:
+        groups.setdefault(arm.label, []).append(arm)
+    return groups
+
+
+def _laps(evaluations: list[dict]) -> tuple[int, int]:
+    """(laps, episodes) over the evaluations."""
+    return (sum(round(e["completion_rate"] * e["episodes"]) for e in evaluations),
+            sum(e["episodes"] for e in evaluations))
+
+
+def _plot_evaluations(ax, arms: list[Arm], colours: dict) -> None:
+    labels = [label for label, group in _by_label(arms).items() if any(a.evaluation for a in group)]
+    for i, label in enumerate(labels):
+        evals = [a.evaluation for a in arms if a.label == label and a.evaluation]
+        laps, n = _laps(evals)
+        lo, hi = wilson_interval(laps, n)
+        ax.bar(i, laps / n, color=colours.get(label), alpha=0.6)
+        ax.errorbar(i, laps / n, yerr=[[laps / n - lo], [hi - laps / n]], color="black", capsize=4)
+        ax.plot([i] * len(evals), [e["completion_rate"] for e in evals], "ko", ms=4)
+    ax.set_xticks(range(len(labels)), labels, fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("laps in the evaluation (all seeds; Wilson 95%; dots: seeds)")
+    ax.grid(alpha=0.3, axis="y")
 
 
 def _cell(v, fmt: str = "{:.2f}") -> str:
@@ -121,7 +153,7 @@ def _score(row: dict) -> float:
 def results_table(arms: list[Arm]) -> str:
     """A Markdown table: budget, best periodic evaluation and, where given, the final evaluation's race metrics."""
     head = ("| arm | env frames at the last evaluation | best periodic eval (completion @ frames, the best.pt rule) | eval episodes | laps | "
-            "gate hits | rival hits | ground hits | median lap (s) | rival lap (s) | ratio |")
+            "gate hits | rival hits | ground hits | obstacle hits | median lap (s) | rival lap (s) | ratio |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for arm in arms:
         frames = int(max((r["frames"] for r in arm.rows), default=arm.imitation_frames))
@@ -143,6 +175,7 @@ def results_table(arms: list[Arm]) -> str:
             rate(causes.get("gate")),
             rate(causes.get("drone")),
             rate(causes.get("ground")),
+            rate(causes.get("obstacle", 0)),
             _cell(e.get("lap_time_median_s")),
             _cell(e.get("baseline_lap_time_median_s")),
             _cell(e.get("lap_time_ratio_to_baseline"), "{:.2f}x"),
@@ -157,10 +190,9 @@ def seeds_table(arms: list[Arm]) -> str:
     arm's totals: laps and collisions over all its episodes, the median of the seeds' median laps and
     ratios. Arms without an ``eval.json`` count as "-".
     """
-    groups: dict[str, list[Arm]] = {}
-    for arm in arms:
-        groups.setdefault(arm.label, []).append(arm)
-    head = "| arm | seeds | laps per seed | all episodes: laps | gate hits | rival hits | median lap per seed (s) | ratio per seed | median ratio |"
+    groups = _by_label(arms)
+    head = ("| arm | seeds | laps per seed | all episodes: laps (Wilson 95%) | gate hits | rival hits | obstacle hits | "
+            "median lap per seed (s) | ratio per seed | median ratio |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for label, group in groups.items():
         evals = [a.evaluation for a in group]
@@ -174,12 +206,15 @@ def seeds_table(arms: list[Arm]) -> str:
             return " / ".join("-" if not e else _cell(fn(e), fmt) for e in evals)
 
         ratios = [e["lap_time_ratio_to_baseline"] for e in done if e.get("lap_time_ratio_to_baseline")]
+        laps, _ = _laps(done)
+        lo, hi = wilson_interval(laps, episodes) if episodes else (0.0, 0.0)
         lines.append("| " + " | ".join([
             label, str(len(group)),
             per_seed(lambda e: e["completion_rate"] * 100, "{:.0f}%"),
-            total(lambda e: e["completion_rate"] * e["episodes"]),
+            "-" if not episodes else f"{laps}/{episodes} ({lo:.0%}-{hi:.0%})",
             total(lambda e: e.get("collisions_by_cause", {}).get("gate", 0)),
             total(lambda e: e.get("collisions_by_cause", {}).get("drone", 0)),
+            total(lambda e: e.get("collisions_by_cause", {}).get("obstacle", 0)),
             per_seed(lambda e: e.get("lap_time_median_s"), "{:.2f}"),
             per_seed(lambda e: e.get("lap_time_ratio_to_baseline"), "{:.2f}x"),
             _cell(statistics.median(ratios) if ratios else None, "{:.2f}x"),
