@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -91,15 +92,16 @@ def plot_comparison(arms: list[Arm], out: str | Path, title: str = "") -> Path:
         axes[1].plot(x, [r["eval/gates_passed_mean"] for r in arm.rows], "o-", ms=3, color=line.get_color())
         axes[2].plot(x, [r.get("eval/lap_time_median_s", math.nan) for r in arm.rows], "o-", ms=3, color=line.get_color())
         if arm.imitation_frames:
-            for ax in axes:
+            for ax in axes[:3]:
                 ax.axvline(arm.imitation_frames, color=line.get_color(), lw=0.6, ls=":")
     axes[0].set_ylim(-0.05, 1.05)
     axes[0].set_ylabel("lap completion (deterministic evaluation)")
     axes[1].set_ylim(-0.3, 12.5)
     axes[1].set_ylabel("gates passed per episode (evaluation)")
     axes[2].set_ylabel("median lap time of the completed laps (s)")
-    for ax in axes:
+    for ax in axes[:3]:
         ax.set_xlabel("env frames (imitation + PPO; dotted: end of imitation)")
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1000:.0f}k"))
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower right")
     if evaluated:
@@ -130,9 +132,10 @@ def _plot_evaluations(ax, arms: list[Arm], colours: dict) -> None:
         ax.bar(i, laps / n, color=colours.get(label), alpha=0.6)
         ax.errorbar(i, laps / n, yerr=[[laps / n - lo], [hi - laps / n]], color="black", capsize=4)
         ax.plot([i] * len(evals), [e["completion_rate"] for e in evals], "ko", ms=4)
-    ax.set_xticks(range(len(labels)), labels, fontsize=8)
+    ax.set_xticks(range(len(labels)), [label.replace(" ", "\n", 1) for label in labels], fontsize=8)
+    ax.set_xlim(-0.6, len(labels) - 0.4)
     ax.set_ylim(0, 1.05)
-    ax.set_ylabel("laps in the evaluation (all seeds; Wilson 95%; dots: seeds)")
+    ax.set_ylabel("evaluated laps (all seeds, Wilson 95%; dots: seeds)")
     ax.grid(alpha=0.3, axis="y")
 
 

@@ -1,0 +1,5 @@
+- experiment=obstacles
+- seed=2
+- transforms=raw
+- model.sectors=0
+- collector.total_frames=131072

@@ -1,0 +1,6 @@
+- experiment=obstacles
+- seed=2
+- model=mlp
+- transforms=none
+- model.sectors=0
+- collector.total_frames=131072
