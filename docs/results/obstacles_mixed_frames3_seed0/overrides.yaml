@@ -1,0 +1,5 @@
+- experiment=obstacles
+- obstacles=mixed
+- model.sector_frames=3
+- seed=0
+- resume=runs/obstacles-mixed-frames3-seed0/checkpoints/last.pt
