@@ -12,7 +12,7 @@ import numpy as np
 
 from ..envs.gate_race import GateRaceEnv
 from ..sim.track import Track
-from .metrics import wilson_interval
+from .intervals import wilson_interval
 
 
 class Policy(Protocol):

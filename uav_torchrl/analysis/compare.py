@@ -20,7 +20,8 @@ import matplotlib.ticker
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from ..algo.metrics import current_names, wilson_interval  # noqa: E402
+from ..algo.intervals import wilson_interval  # noqa: E402
+from ..algo.metrics import current_names  # noqa: E402
 from ..files.figures import save_figure  # noqa: E402
 
 __all__ = ["Arm", "load_arm", "plot_comparison", "results_table", "seeds_table"]
@@ -124,9 +125,10 @@ def _laps(evaluations: list[dict]) -> tuple[int, int]:
 
 
 def _plot_evaluations(ax, arms: list[Arm], colours: dict) -> None:
-    labels = [label for label, group in _by_label(arms).items() if any(a.evaluation for a in group)]
+    evaluated = {label: [a.evaluation for a in group if a.evaluation] for label, group in _by_label(arms).items()}
+    labels = [label for label, evals in evaluated.items() if evals]
     for i, label in enumerate(labels):
-        evals = [a.evaluation for a in arms if a.label == label and a.evaluation]
+        evals = evaluated[label]
         laps, n = _laps(evals)
         lo, hi = wilson_interval(laps, n)
         ax.bar(i, laps / n, color=colours.get(label), alpha=0.6)
