@@ -69,3 +69,22 @@ def test_wilson_intervals_match_the_textbook_values_and_reject_bad_counts():
     assert wilson_interval(95, 100)[0] == pytest.approx(0.8883, abs=1e-3)  # 95/100 laps: the lower bound is 88.8%
     with pytest.raises(ValueError, match="successes=11, n=10"):
         wilson_interval(11, 10)
+
+
+def test_uav_eval_says_where_its_conditions_differ_from_the_checkpoints_training():
+    """The LiDAR's rate and the obstacle task are the evaluation's to choose: a note each, values kept."""
+    from uav_torchrl.cli.eval import condition_notes
+
+    trained = {"lidar": {"rate_hz": 10.0}, "obstacles": {"kind": "static"}}
+    same = {"lidar": {"rate_hz": 10.0}, "obstacles": {"kind": "static"}}
+    assert condition_notes(trained, same) == []
+    asked = {"lidar": {"rate_hz": None}, "obstacles": {"kind": "none"}}
+    notes = condition_notes(trained, asked)
+    assert notes == ["the checkpoint was trained with lidar.rate_hz=10.0; evaluating with lidar.rate_hz=None "
+                     "(pass lidar.rate_hz=10.0 to match)",
+                     "the checkpoint was trained with obstacles=static; evaluating with obstacles=none "
+                     "(pass obstacles=static to match)"]
+    assert asked == {"lidar": {"rate_hz": None}, "obstacles": {"kind": "none"}}
+    # a checkpoint from before the obstacle group trained without obstacles
+    assert condition_notes({"lidar": {"rate_hz": None}}, {"lidar": {"rate_hz": None}, "obstacles": {"kind": "dynamic"}}) == [
+        "the checkpoint was trained with obstacles=none; evaluating with obstacles=dynamic (pass obstacles=none to match)"]

@@ -44,6 +44,21 @@ from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import EvalConfig, validate
 
 
+def condition_notes(train_config: dict, env_config: dict) -> list[str]:
+    """Where the evaluation's conditions differ from the training's (the LiDAR's rate, the obstacle task):
+    a line each, said and left as asked, since which conditions to evaluate under is the user's choice."""
+    notes = []
+    trained_rate, asked_rate = (train_config.get("lidar") or {}).get("rate_hz"), env_config["lidar"].get("rate_hz")
+    if trained_rate != asked_rate:
+        notes.append(f"the checkpoint was trained with lidar.rate_hz={trained_rate}; evaluating with "
+                     f"lidar.rate_hz={asked_rate} (pass lidar.rate_hz={trained_rate} to match)")
+    trained_kind, asked_kind = (train_config.get("obstacles") or {}).get("kind", "none"), env_config["obstacles"]["kind"]
+    if trained_kind != asked_kind:
+        notes.append(f"the checkpoint was trained with obstacles={trained_kind}; evaluating with "
+                     f"obstacles={asked_kind} (pass obstacles={trained_kind} to match)")
+    return notes
+
+
 def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
     """Run the evaluation described by ``cfg`` and write its artefacts into ``out_dir``."""
     is_baseline = cfg.checkpoint == "baseline"
@@ -65,10 +80,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
             if asked != trained:
                 print(f"uav-eval: the checkpoint was trained with env.{key}={trained}; evaluating with it (not {asked})")
                 env_config["env"][key] = trained
-        trained_rate = (train_config.get("lidar") or {}).get("rate_hz")
-        if trained_rate != env_config["lidar"].get("rate_hz"):  # a sensor condition: said, not overridden
-            print(f"uav-eval: the checkpoint was trained with lidar.rate_hz={trained_rate}; evaluating with "
-                  f"lidar.rate_hz={env_config['lidar'].get('rate_hz')} (pass lidar.rate_hz={trained_rate} to match)")
+        for note in condition_notes(train_config, env_config):
+            print(f"uav-eval: {note}")
         batch = 1 if cfg.record else min(cfg.num_envs, cfg.episodes)  # a recording wraps one env
         env = EnvFactory(env_config, pipeline=policy_pipeline(train_config.get("transforms"), model),
                          num_envs=batch if batch > 1 else None)()
