@@ -72,6 +72,28 @@ GOOD = {
 }
 
 
+def test_the_wide_generator_draws_smaller_rounder_higher_loops_of_10_to_12_gates():
+    """conf/track/random_wide.yaml: seeded, valid, counter-clockwise, within its ranges; the defaults draw as before."""
+    source = TrackSource("random_wide")
+    rng = np.random.default_rng(3)
+    tracks = [source.track(rng) for _ in range(40)]
+    assert {len(t.gates) for t in tracks} == {10, 11, 12}
+    for t in tracks:
+        assert signed_area(t) > 0
+        assert 1.2 <= t.centres[:, 2].min() and t.centres[:, 2].max() <= 5.0
+    assert max(t.centres[:, 2].max() for t in tracks) > 4.5  # higher than the default generator's 4 m
+    spans = [np.ptp(t.centres[:, 0]) for t in tracks]
+    assert min(spans) < 35  # smaller loops: the default generator's span >= 48 m along the pitch (300 draws)
+    again = TrackSource("random_wide")
+    assert [g.centre.tolist() for g in again.track(np.random.default_rng(3)).gates] == [g.centre.tolist() for g in tracks[0].gates]
+    with pytest.raises(TrackError, match="n_gates"):
+        random_track(np.random.default_rng(0), n_gates=(12, 10))
+    with pytest.raises(TrackError, match="harmonics"):
+        random_track(np.random.default_rng(0), harmonics=0)
+    with pytest.raises(TrackError, match="aspect_range"):
+        random_track(np.random.default_rng(0), aspect_range=(1.5, 1.0))
+
+
 def test_valid_track_file_loads(tmp_path):
     track = load_track(write(tmp_path, GOOD))
     assert track.name == "t" and len(track.gates) == 2

@@ -124,10 +124,9 @@ class TrackSource:
         self.fixed = track_from_dict(spec)
 
     def _generate(self, rng: np.random.Generator) -> Track:
-        gen = {k: v for k, v in self.generator.items() if k not in ("seed", "per_episode")}
-        for key in ("radius_range", "height_range", "field_size"):
-            if key in gen:
-                gen[key] = tuple(gen[key])
+        # the generator's ranges (radius_range, n_gates: [low, high], ...) as tuples, whatever the config gave
+        gen = {k: v if isinstance(v, (str, int, float)) else tuple(v)
+               for k, v in self.generator.items() if k not in ("seed", "per_episode")}
         return random_track(rng, **gen)
 
     def track(self, rng: np.random.Generator) -> Track:

@@ -162,30 +162,48 @@ def scale_gates(track: Track, scale: float) -> Track:
 
 def random_track(
     rng: np.random.Generator,
-    n_gates: int = 12,
+    n_gates: int | tuple[int, int] = 12,
     field_size: tuple[float, float] = (105.0, 68.0),
     radius_range: tuple[float, float] = (14.0, 26.0),
     height_range: tuple[float, float] = (1.5, 4.0),
     size: float = 1.6,
     max_tries: int = 200,
+    aspect_range: tuple[float, float] = (1.5, 1.5),
+    scale_range: tuple[float, float] = (1.0, 1.0),
+    harmonics: int = 3,
 ) -> Track:
     """A random closed counter-clockwise loop of ``n_gates`` gates inside the field.
 
     Gates sit on a star-shaped loop around the field centre (angles evenly spread with noise, radius
-    smooth in angle); each gate faces the chord from its predecessor to its successor, so the next
-    gate is always ahead. Retries until the track validates.
+    smooth in angle: ``harmonics`` Fourier terms squashed into ``radius_range``; the whole loop scaled by a
+    factor drawn from ``scale_range`` and stretched along the field by one from ``aspect_range``); each gate faces the chord from its predecessor
+    to its successor, so the next gate is always ahead. ``n_gates`` is a count or an inclusive
+    ``(low, high)`` range drawn per track. Retries until the track validates. The defaults draw what
+    they drew before the ranges existed (a fixed count and stretch draw nothing), so seeded tracks are
+    the same.
     """
+    if isinstance(harmonics, bool) or not isinstance(harmonics, int) or harmonics < 1:
+        raise TrackError(f"random_track: harmonics must be an integer >= 1, got {harmonics!r}")
+    counts = (n_gates, n_gates) if isinstance(n_gates, (int, np.integer)) else tuple(n_gates)
+    if len(counts) != 2 or not 3 <= counts[0] <= counts[1]:
+        raise TrackError(f"random_track: n_gates must be >= 3 or a (low, high) range of such counts, got {n_gates!r}")
+    for name, bounds in (("aspect_range", aspect_range), ("scale_range", scale_range)):
+        if len(bounds) != 2 or not 0 < bounds[0] <= bounds[1]:
+            raise TrackError(f"random_track: {name} must be (low, high) with 0 < low <= high, got {bounds!r}")
     half_x, half_y = field_size[0] / 2 - 5.0, field_size[1] / 2 - 5.0
     for _ in range(max_tries):
-        base = np.linspace(0, 2 * np.pi, n_gates, endpoint=False)
-        angles = base + rng.uniform(-0.25, 0.25, n_gates) * (2 * np.pi / n_gates)
-        harmonics = rng.normal(0, 1, (3, 2))
+        n = int(counts[0]) if counts[0] == counts[1] else int(rng.integers(counts[0], counts[1] + 1))
+        aspect = aspect_range[0] if aspect_range[0] == aspect_range[1] else float(rng.uniform(*aspect_range))
+        scale = scale_range[0] if scale_range[0] == scale_range[1] else float(rng.uniform(*scale_range))
+        base = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        angles = base + rng.uniform(-0.25, 0.25, n) * (2 * np.pi / n)
+        terms = rng.normal(0, 1, (harmonics, 2))
         r_mid, r_amp = np.mean(radius_range), 0.5 * (radius_range[1] - radius_range[0])
-        wave = sum(h[0] * np.cos((k + 1) * angles) + h[1] * np.sin((k + 1) * angles) for k, h in enumerate(harmonics))
-        radius = r_mid + r_amp * np.tanh(wave / 2)
-        xs = np.clip(1.5 * radius * np.cos(angles), -half_x, half_x)
+        wave = sum(h[0] * np.cos((k + 1) * angles) + h[1] * np.sin((k + 1) * angles) for k, h in enumerate(terms))
+        radius = scale * (r_mid + r_amp * np.tanh(wave / 2))
+        xs = np.clip(aspect * radius * np.cos(angles), -half_x, half_x)
         ys = np.clip(radius * np.sin(angles), -half_y, half_y)
-        zs = rng.uniform(*height_range, n_gates)
+        zs = rng.uniform(*height_range, n)
         pts = np.stack([xs, ys], 1)
         chord = np.roll(pts, -1, 0) - np.roll(pts, 1, 0)
         yaws = np.degrees(np.arctan2(chord[:, 1], chord[:, 0]))
