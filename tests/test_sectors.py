@@ -134,3 +134,29 @@ def test_sector_frames_stack_the_last_scans_in_the_env_and_a_reset_refills_them(
     with pytest.raises(ValueError, match=r"transforms\[1\] \(VoxelDownsample\) comes after a memory stage"):
         build_pipeline([{"name": "CatFrames", "N": 2, "dim": -1, "in_keys": [["lidar", "sectors"]]},
                         {"name": "VoxelDownsample"}])
+
+
+def test_privileged_sectors_read_the_simulators_truth_and_are_refused_by_the_export():
+    """transforms=obstacles_truth: the env writes the truth because a stage reads it, the sectors are those of
+    the truth labels (a perfect obstacle detector), and uav-export refuses the policy, naming why."""
+    from uav_torchrl.envs.torchrl_env import EnvFactory
+    from uav_torchrl.export.program import _stage
+
+    chain = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "transforms" / "obstacles_truth.yaml"))["transforms"]
+    factory = EnvFactory({"obstacles": {"kind": "static"}, "rival": {"enabled": False}}, pipeline=chain, num_envs=2)
+    assert factory.truth
+    env = factory()
+    td = env.reset()
+    seen = 0.0
+    for _ in range(30):
+        td["action"] = torch.tensor([[0.8, 0.0, 0.0, 0.0]] * 2)
+        stepped, td = env.step_and_maybe_reset(td)
+        nxt = stepped["next"]
+        labels = nxt["truth", "labels"]
+        expected = obstacle_sectors(nxt["truth", "points"], labels, labels != 0)
+        assert torch.equal(nxt[SECTORS_KEY], expected)
+        seen += float(expected.sum())
+    env.close()
+    assert seen > 0  # the drones flew towards an obstacle: the truth saw it
+    with pytest.raises(ValueError, match="reads the simulator's truth"):
+        _stage(build_pipeline(chain[-1:])[0], compact=False)

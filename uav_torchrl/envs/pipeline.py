@@ -52,6 +52,13 @@ def is_memory(transform) -> bool:
     return type(transform).__name__ in MEMORY
 
 
+def reads_truth(spec: list[dict]) -> bool:
+    """Whether an entry of ``spec`` reads the simulator's truth (an in key under ``"truth"``: the privileged,
+    noise-free hits and labels of ``make_torchrl_env(truth=True)``), so the env must write it."""
+    return any(isinstance(key, (list, tuple)) and len(key) > 1 and key[0] == "truth"
+               for entry in spec for key in (entry.get("in_keys") or []))
+
+
 def split_memory(chain: list) -> tuple[list, list]:
     """``(per_scan, memory)``: the built chain's transforms that run once per new scan, and its trailing
     memory stages (``CatFrames``), which must see every step to stack the right frames."""

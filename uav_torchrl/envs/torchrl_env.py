@@ -103,8 +103,9 @@ class EnvFactory:
     """Picklable ``make_torchrl_env`` for worker processes (``import torchrl`` forces ``spawn``).
 
     ``pipeline``: point-cloud transforms appended after the env (``envs/pipeline.py``), e.g. the
-    denoise -> segment -> PointNet-features chain of ``conf/transforms/``, in one ``NewScansOnly``. ``num_envs``: as in
-    ``make_torchrl_env`` (a batch of N races per process).
+    denoise -> segment -> PointNet-features chain of ``conf/transforms/``, in one ``NewScansOnly``; a pipeline
+    that reads ``("truth", ...)`` keys (``conf/transforms/obstacles_truth.yaml``) switches ``truth`` on. ``num_envs``:
+    as in ``make_torchrl_env`` (a batch of N races per process).
     """
 
     def __init__(self, cfg: Mapping, truth: bool = False, backend: str = "native", pipeline: list | None = None,
@@ -115,9 +116,13 @@ class EnvFactory:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.num_envs = num_envs
         self.cfg = env_sections(cfg)
+        self.pipeline = plain(pipeline) if pipeline else []
+        if self.pipeline:
+            from .pipeline import reads_truth
+
+            truth = truth or reads_truth(self.pipeline)
         self.truth = truth
         self.backend = backend
-        self.pipeline = plain(pipeline) if pipeline else []
         self.record = record  # (folder, every K-th episode) for MCAP recordings, or None
 
     def _wrap(self, env):

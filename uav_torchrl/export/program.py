@@ -104,6 +104,9 @@ def _stage(t, compact: bool) -> nn.Module | None:
     if isinstance(t, PointNetFeatures):
         return _Features(t.encoder, t.in_keys, t.out_keys[0])
     if isinstance(t, ObstacleSectors):
+        if any(isinstance(k, tuple) and k[0] == "truth" for k in t.in_keys):
+            raise ValueError(f"ObstacleSectors reads the simulator's truth ({list(t.in_keys)}: "
+                             "transforms=obstacles_truth): a drone has none; export a policy trained on its own cloud")
         return _Sectors(t)
     from ..envs.pipeline import is_memory  # lazily: uav_torchrl.envs loads pybullet
 

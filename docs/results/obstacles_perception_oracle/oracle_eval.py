@@ -3,7 +3,7 @@
 The policy, the env, the episodes and the rest of the chain are those of ``uav-eval checkpoint=C ...``; only
 ``ObstacleSectors`` reads the noise-free ray hits and their truth labels (``("truth", "points")``,
 ``("truth", "labels")``: every ray, before the voxel grid) instead of the denoised cloud and the
-segmentation's labels. What the policy then gets is what a perfect obstacle detector would give it, so
+segmentation's labels (the env writes the truth because a stage reads it). What the policy then gets is what a perfect obstacle detector would give it, so
 the difference to the plain ``uav-eval`` on the same episodes is what perception costs the result.
 
     python docs/results/obstacles_perception_oracle/oracle_eval.py <out dir> checkpoint=<ckpt> obstacles=dynamic \
@@ -18,9 +18,8 @@ from hydra import compose, initialize_config_dir
 from uav_torchrl.cli import eval as eval_cli
 from uav_torchrl.cli.app import CONFIG_PATH
 from uav_torchrl.cli.schema import EvalConfig, validate
-from uav_torchrl.envs import torchrl_env
 
-TRUTH_KEYS = [["truth", "points"], ["truth", "labels"], ["truth", "labels"]]  # labels > 0 (or -1): a hit
+TRUTH_KEYS = [["truth", "points"], ["truth", "labels"], ["truth", "labels"]]  # as conf/transforms/obstacles_truth.yaml
 
 
 def oracle_pipeline(chain, model):
@@ -32,14 +31,8 @@ def oracle_pipeline(chain, model):
     return stages
 
 
-class TruthEnvFactory(torchrl_env.EnvFactory):
-    def __init__(self, cfg, **kwargs):
-        super().__init__(cfg, truth=True, **kwargs)
-
-
 policy_pipeline = eval_cli.policy_pipeline
 eval_cli.policy_pipeline = oracle_pipeline
-eval_cli.EnvFactory = TruthEnvFactory
 
 if __name__ == "__main__":
     out = Path(sys.argv[1])
