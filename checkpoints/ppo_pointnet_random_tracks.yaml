@@ -1,6 +1,8 @@
-# The config of checkpoints/ppo_pointnet_random_tracks.pt: uav-train experiment=random_tracks seed=0 collector.total_frames=4096
-# (its best.pt: the imitated policy at PPO frame 0; the preset's teacher 12 m/s / 8 m/s^2).
-seed: 0
+# The config of checkpoints/ppo_pointnet_random_tracks.pt (2026-12-21, seed 1 of 3): uav-train experiment=random_tracks
+# seed=1 collector.total_frames=4096 (the preset: track=random_wide, 90k DAgger frames from the 12 m/s / 8 m/s^2 teacher; its
+# best.pt is the imitated policy at PPO frame 0). Laps 50/50 on the five drawn tracks of conf/track/held_out/, 50/50 unseen
+# track=random and 50/50 unseen track=random_wide tracks with the rival on (docs/held_out_tracks.md); .eval.json: the 50 track=random ones.
+seed: 1
 env:
   world:
     physics_hz: 240
@@ -61,20 +63,32 @@ env:
   gate_jitter:
     position_m: 0.3
     yaw_deg: 0.0
+  gate_scales:
+  - 1.0
   observed_gates: 3
+  state_frame: body
   track_file: null
 track:
   name: random
   generator:
     seed: null
     per_episode: true
-    n_gates: 12
+    n_gates:
+    - 10
+    - 12
     radius_range:
     - 14.0
     - 26.0
+    scale_range:
+    - 0.5
+    - 1.0
     height_range:
-    - 1.5
-    - 4.0
+    - 1.2
+    - 5.0
+    aspect_range:
+    - 1.0
+    - 1.6
+    harmonics: 4
     size: 1.6
 lidar:
   channels: 16
@@ -85,6 +99,7 @@ lidar:
   horizontal_fov_deg: 90.0
   range_min: 0.3
   range_max: 40.0
+  rate_hz: null
   noise:
     enabled: true
     range_sigma: 0.03
@@ -103,6 +118,7 @@ rival:
   position_gain: 3.0
   lookahead_s: 0.25
   yaw_gain: 3.0
+  obstacle_margin_m: 1.2
 reward:
   progress: 1.0
   gate_pass: 2.0
@@ -113,6 +129,33 @@ reward:
   smoothness: 0.0
   potential_margin: 0.5
   potential_depth: 1.0
+obstacles:
+  kind: none
+  count: 4
+  shapes:
+  - pillar
+  - panel
+  - box
+  radius_m:
+  - 0.3
+  - 0.8
+  panel_width_m:
+  - 1.5
+  - 3.0
+  height_above_line_m:
+  - 1.0
+  - 3.0
+  lateral_offset_m: 0.3
+  gate_clearance_m: 3.0
+  motions:
+  - periodic
+  - straight
+  max_speed: 4.0
+  amplitude_m:
+  - 1.5
+  - 3.0
+  cross_angle_deg: 30.0
+  moving_fraction: 0.5
 model:
   hidden:
   - 256
@@ -120,6 +163,9 @@ model:
   distribution: tanh_normal
   use_features: true
   feature_dim: 256
+  feature_scale: 1.0
+  sectors: 0
+  sector_frames: 1
   std:
     init: 0.05
     step: 0.0
@@ -154,7 +200,7 @@ algo:
   anneal_lr: false
   critic_loss: l2
   warm_start:
-    frames: 30000
+    frames: 90000
     teacher_speed: 12.0
     teacher_accel: 8.0
     action_noise: 0.05
@@ -169,7 +215,9 @@ collector:
   total_frames: 4096
   frames_per_batch: 4096
   workers: 2
+  envs_per_worker: 16
   ray_num_cpus: null
+  worker_timeout_s: 600.0
   reset_each_batch: false
 train:
   eval_every_frames: 32768
@@ -181,8 +229,14 @@ train:
   eval_env:
     spawn: start
     time_limit_s: 60.0
+  stages: []
 logger:
   tensorboard: true
+  wandb: false
+  mlflow: false
+  project: uav-torchrl
+  wandb_mode: offline
+  mlflow_uri: null
 transforms:
 - name: VoxelDownsample
   voxel_size: 0.15

@@ -1,0 +1,4 @@
+- experiment=random_tracks
+- track=random_wide
+- seed=0
+- collector.total_frames=4096
