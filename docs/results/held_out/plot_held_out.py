@@ -22,6 +22,7 @@ POLICIES = {  # folder: label
     "wide_generator_90k_seed0": "track=random_wide, 90k, seed 0",
     "wide_generator_90k_seed1": "track=random_wide, 90k, seed 1",
     "wide_generator_90k_seed2": "track=random_wide, 90k, seed 2",
+    "wide_generator_90k_seed1_ppo98k": "seed 1 + 98k PPO frames (a probe)",
 }
 
 

@@ -1,0 +1,5 @@
+- experiment=random_tracks
+- track=random_wide
+- seed=1
+- algo.warm_start.frames=90000
+- collector.total_frames=102400
