@@ -1,0 +1,5 @@
+- experiment=obstacles
+- obstacles=mixed
+- model.sector_frames=3
+- transforms=obstacles_truth
+- seed=0
