@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
@@ -125,7 +126,7 @@ class TrackSource:
 
     def _generate(self, rng: np.random.Generator) -> Track:
         # the generator's ranges (radius_range, n_gates: [low, high], ...) as tuples, whatever the config gave
-        gen = {k: v if isinstance(v, (str, int, float)) else tuple(v)
+        gen = {k: tuple(v) if isinstance(v, Sequence) and not isinstance(v, str) else v
                for k, v in self.generator.items() if k not in ("seed", "per_episode")}
         return random_track(rng, **gen)
 

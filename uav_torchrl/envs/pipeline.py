@@ -52,11 +52,15 @@ def is_memory(transform) -> bool:
     return type(transform).__name__ in MEMORY
 
 
+def is_truth_key(key) -> bool:
+    """Whether ``key`` is one of the simulator's truth entries (``("truth", ...)``: the privileged, noise-free
+    hits and labels of ``make_torchrl_env(truth=True)``), a list as in configs or a tuple as in transforms."""
+    return isinstance(key, (list, tuple)) and len(key) > 1 and key[0] == "truth"
+
+
 def reads_truth(spec: list[dict]) -> bool:
-    """Whether an entry of ``spec`` reads the simulator's truth (an in key under ``"truth"``: the privileged,
-    noise-free hits and labels of ``make_torchrl_env(truth=True)``), so the env must write it."""
-    return any(isinstance(key, (list, tuple)) and len(key) > 1 and key[0] == "truth"
-               for entry in spec for key in (entry.get("in_keys") or []))
+    """Whether an entry of ``spec`` reads the simulator's truth, so that the env must write it."""
+    return any(is_truth_key(key) for entry in spec for key in (entry.get("in_keys") or []))
 
 
 def split_memory(chain: list) -> tuple[list, list]:

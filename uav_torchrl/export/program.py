@@ -93,6 +93,8 @@ class _Sectors(nn.Module):
 
 
 def _stage(t, compact: bool) -> nn.Module | None:
+    from ..envs.pipeline import is_memory, is_truth_key  # lazily: uav_torchrl.envs loads pybullet
+
     if isinstance(t, LidarNoise):
         return None
     if isinstance(t, VoxelDownsample):
@@ -104,12 +106,10 @@ def _stage(t, compact: bool) -> nn.Module | None:
     if isinstance(t, PointNetFeatures):
         return _Features(t.encoder, t.in_keys, t.out_keys[0])
     if isinstance(t, ObstacleSectors):
-        if any(isinstance(k, tuple) and k[0] == "truth" for k in t.in_keys):
+        if any(is_truth_key(k) for k in t.in_keys):
             raise ValueError(f"ObstacleSectors reads the simulator's truth ({list(t.in_keys)}: "
                              "transforms=obstacles_truth): a drone has none; export a policy trained on its own cloud")
         return _Sectors(t)
-    from ..envs.pipeline import is_memory  # lazily: uav_torchrl.envs loads pybullet
-
     if is_memory(t):
         raise ValueError("model.sector_frames > 1 stacks the sectors of the last scans (CatFrames): an exported "
                          "program takes one scan and keeps no memory; export a policy with model.sector_frames=1")

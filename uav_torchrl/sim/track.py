@@ -160,6 +160,15 @@ def scale_gates(track: Track, scale: float) -> Track:
     return replace(track, gates=tuple(replace(g, size=g.size * scale) for g in track.gates))
 
 
+def _fixed_or_drawn(rng: np.random.Generator, bounds: tuple, integer: bool = False) -> float:
+    """``low`` when ``bounds = (low, high)`` is one value (drawing nothing, so seeded streams stay as they
+    were), else a uniform draw in it (inclusive for ``integer``)."""
+    low, high = bounds
+    if low == high:
+        return low
+    return int(rng.integers(low, high + 1)) if integer else float(rng.uniform(low, high))
+
+
 def random_track(
     rng: np.random.Generator,
     n_gates: int | tuple[int, int] = 12,
@@ -192,9 +201,8 @@ def random_track(
             raise TrackError(f"random_track: {name} must be (low, high) with 0 < low <= high, got {bounds!r}")
     half_x, half_y = field_size[0] / 2 - 5.0, field_size[1] / 2 - 5.0
     for _ in range(max_tries):
-        n = int(counts[0]) if counts[0] == counts[1] else int(rng.integers(counts[0], counts[1] + 1))
-        aspect = aspect_range[0] if aspect_range[0] == aspect_range[1] else float(rng.uniform(*aspect_range))
-        scale = scale_range[0] if scale_range[0] == scale_range[1] else float(rng.uniform(*scale_range))
+        n = int(_fixed_or_drawn(rng, counts, integer=True))
+        aspect, scale = _fixed_or_drawn(rng, aspect_range), _fixed_or_drawn(rng, scale_range)
         base = np.linspace(0, 2 * np.pi, n, endpoint=False)
         angles = base + rng.uniform(-0.25, 0.25, n) * (2 * np.pi / n)
         terms = rng.normal(0, 1, (harmonics, 2))
