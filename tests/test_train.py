@@ -340,6 +340,20 @@ def test_shipped_random_track_checkpoint_laps_an_unseen_track_ahead_of_the_rival
     assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
 
 
+def test_shipped_random_track_checkpoint_laps_a_hand_drawn_track_it_never_trained_on(tmp_path):
+    """checkpoints/ppo_pointnet_random_tracks.pt on the kidney (conf/track/held_out/): its concave bay is the
+    drawn tracks' hardest turn; the policy laps it with the rival flying, ahead of the rival."""
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={root / 'checkpoints' / 'ppo_pointnet_random_tracks.pt'}",
+                           "episodes=1", f"env.track_file={root / 'conf' / 'track' / 'held_out' / 'kidney.yaml'}",
+                           "env.time_limit_s=60", "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert ev["track"] == "kidney" and ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
+    assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
+
+
 def test_training_on_batched_envs_collects_n_races_per_process_and_evaluates_them_as_a_batch(tmp_path):
     out = tmp_path / "run"
     proc = uav_train(*tiny(out, 512, "collector.envs_per_worker=4", "train.eval_every_frames=512",
