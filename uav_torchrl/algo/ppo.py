@@ -161,8 +161,8 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
                 save_demonstrations(ckpt_dir / DEMOS_FILE, rounds, data)
                 kept.update(rounds=len(rounds), checkpoint=checkpoint("last.pt", warm_start_rounds=len(rounds)))
 
-        status.set(phase)
         try:
+            status.set(phase)  # inside: a signal right after the phase is written is the warm start's
             warm_start(make_env, actor, cfg, out_dir, save_round, resumed)
         except KeyboardInterrupt:
             done = kept["rounds"]
@@ -190,8 +190,8 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
         if first or cfg.collector.kind == "sync":
             collector.set_seed(cfg.seed * 1_000_003 + batches)
 
-    status.set("start_collector", frames, batches)
     try:  # a signal while the workers start (seconds): stop here, nothing is lost, no half-built collector is left
+        status.set("start_collector", frames, batches)  # inside: a signal right after the phase is written is this phase's
         collector = make_collector(cfg.collector, train_env, actor, total_frames=total - frames, device=str(device))
         seed_next_batch(first=True)
         logger = MetricsLogger(out_dir, experiment_loggers(out_dir, cfg.logger, out_dir.name, config))
