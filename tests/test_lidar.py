@@ -117,3 +117,56 @@ def test_the_env_noise_is_the_lidar_noise_transform_law():
         np.testing.assert_array_equal(mask.numpy(), batch[k].mask)
         np.testing.assert_allclose(points.numpy(), batch[k].points, atol=2e-5)
         assert 0 < (batch[k].mask != np.isfinite(dist[k])).sum()  # the noise did drop and add returns
+
+
+def test_the_c_api_cast_equals_pybullet_raytestbatch_on_a_batch_of_races():
+    """``sim/pybullet_rays``: the hits read through PyBullet's C API are ``pybullet.rayTestBatch``'s, ray for ray,
+    over more rays than one PyBullet batch (where the Linux wheel has its symbol table, it must be in use)."""
+    import platform
+
+    from uav_torchrl.envs.batch import GateRaceBatch
+    from uav_torchrl.sim import pybullet_rays
+    from uav_torchrl.sim.ray_batch import RAY_BATCH, cast_segments
+
+    batch = GateRaceBatch(24, env={"spawn": "random_segment"}, rival={"enabled": True})
+    batch.reset(seed=3)
+    start, end = batch.world.ray_segments(np.arange(24))
+    assert len(start) > RAY_BATCH
+    if platform.system() != "Linux":
+        pytest.skip(f"the C path reads ELF symbols: {pybullet_rays.status()}")
+    assert pybullet_rays.status() == "loaded"
+    for _ in range(2):  # the first cast is the one checked against rayTestBatch, the second is not
+        direct = pybullet_rays.cast(batch.world.client, start, end, 0, RAY_BATCH)
+        body, frac = cast_segments(batch.world.client, start, end, direct=False)
+        assert direct is not None
+        np.testing.assert_array_equal(direct[0], body)
+        np.testing.assert_array_equal(direct[1], frac)
+        assert (body >= 0).mean() > 0.2 and (body == -1).any()
+        start, end = start[::-1].copy(), end[::-1].copy()
+    batch.close()
+
+
+def test_a_c_api_cast_that_disagrees_with_raytestbatch_leaves_the_client_on_raytestbatch():
+    """The safety rule of ``sim/pybullet_rays``: a client whose first direct cast differs from the reference
+    gets the reference's arrays and a warning, and is not cast through the C API again."""
+    import pybullet as pb
+
+    from uav_torchrl.sim import pybullet_rays
+
+    if pybullet_rays.status() != "loaded":
+        pytest.skip(pybullet_rays.status())
+    client = pb.connect(pb.DIRECT)
+    pybullet_rays.release(client)  # its handle address may be a closed client's, checked before
+    try:
+        box = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.5, 0.5, 0.5], physicsClientId=client)
+        pb.createMultiBody(0, box, basePosition=[3, 0, 0], physicsClientId=client)
+        start = np.zeros((4, 3))
+        end = np.array([[10.0, 0, 0], [10, 0.2, 0], [0, 10, 0], [10, -0.3, 0.1]])
+        wrong = (np.array([-1, -1, -1, -1]), np.ones(4))
+        with pytest.warns(RuntimeWarning, match="rayTestBatch"):
+            got = pybullet_rays.cast(client, start, end, 1, 16, reference=lambda s, e: wrong)
+        assert got is wrong
+        assert pybullet_rays.cast(client, start, end, 1, 16) is None
+    finally:
+        pybullet_rays.release(client)
+        pb.disconnect(client)

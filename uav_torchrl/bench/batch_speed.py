@@ -32,7 +32,8 @@ def _env_sizes_worker(cfg: dict, n: int, steps: int, repeats: int, seed: int, qu
     env_s = median_time(lambda: env.rollout(batch_steps, break_when_any_done=False), repeats) / batch_steps
     world = env.base_env.world
     floor_s = median_time(raw_floor(world, batch_steps), repeats) / batch_steps
-    queue.put({"n": n, "env_s": env_s, "floor_s": floor_s, "rss_mb": _rss_mb()})
+    tuples_s = median_time(raw_floor(world, batch_steps, direct=False), repeats) / batch_steps
+    queue.put({"n": n, "env_s": env_s, "floor_s": floor_s, "tuples_s": tuples_s, "rss_mb": _rss_mb()})
     env.close()
 
 
@@ -50,7 +51,8 @@ def _in_process(target, *args):
 
 def bench_batch_env(cfg: dict, sizes: list[int], steps: int, repeats: int, seed: int = 0) -> list[dict]:
     """Rows: TorchRL env frames/s (random actions, partial resets, LiDAR + rival) and the raw floor per drone
-    (12 stepSimulation + one chunked rayTestBatch of every env's rays per batch step) at each N, and RSS."""
+    (12 stepSimulation + one chunked rayTestBatch of every env's rays per batch step, its hits read through
+    PyBullet's C API as the env reads them, and read from ``pybullet.rayTestBatch``'s tuples) at each N, and RSS."""
     rows = []
     for n in sizes:
         r = _in_process(_env_sizes_worker, cfg, n, steps, repeats, seed)
@@ -59,7 +61,9 @@ def bench_batch_env(cfg: dict, sizes: list[int], steps: int, repeats: int, seed:
             {"name": f"batched TorchRL env, N={n}", "median": 1.0 / per_frame, "unit": "frames/s",
              "notes": f"{per_frame * 1e3:.2f} ms/frame; env.rollout, random actions, one process"},
             {"name": f"raw PyBullet floor per drone, N={n}", "median": floor * 1e3, "unit": "ms",
-             "notes": f"env / floor {per_frame / floor:.2f}x"},
+             "notes": f"env / floor {per_frame / floor:.2f}x; hits read through PyBullet's C API"},
+            {"name": f"raw PyBullet floor per drone, rayTestBatch's tuples, N={n}", "median": r["tuples_s"] / n * 1e3,
+             "unit": "ms", "notes": f"env / this floor {per_frame / (r['tuples_s'] / n):.2f}x"},
             {"name": f"RSS, N={n}", "median": r["rss_mb"], "unit": "MiB", "notes": "the process after its rollouts"},
         ]
     return rows

@@ -32,6 +32,7 @@ from .world_drones import DronePlacement
 from .native import FLIGHT, FlightKernel
 from .obstacles import Obstacle
 from .world_obstacles import ObstacleBodies
+from . import pybullet_rays
 from .ray_batch import cast_segments, ray_segments
 from .reach import may_touch
 from .track import Track
@@ -362,5 +363,6 @@ class RaceWorld(DronePlacement):
 
     def close(self) -> None:
         if self.client is not None and pb.isConnected(self.client):
+            pybullet_rays.release(self.client)
             pb.disconnect(self.client)
         self.client = None
