@@ -143,6 +143,8 @@ def test_the_c_api_cast_equals_pybullet_raytestbatch_on_a_batch_of_races():
         np.testing.assert_array_equal(direct[1], frac)
         assert (body >= 0).mean() > 0.2 and (body == -1).any()
         start, end = start[::-1].copy(), end[::-1].copy()
+    with pybullet_rays.switched_off():  # the side-by-side timings' switch: every cast reads rayTestBatch's tuples
+        assert pybullet_rays.cast(batch.world.client, start, end, 0, RAY_BATCH) is None
     batch.close()
 
 

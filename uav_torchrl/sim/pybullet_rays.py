@@ -16,6 +16,7 @@ Anything else (no ELF symbol table, another platform, a mismatch, ``UAV_TORCHRL_
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import struct
@@ -25,7 +26,7 @@ import warnings
 import numpy as np
 import pybullet as pb
 
-__all__ = ["cast", "release", "status"]
+__all__ = ["cast", "release", "status", "switched_off"]
 
 _TABLE = b"sPhysicsClients1"  # pybullet.c: static b3PhysicsClientHandle sPhysicsClients1[MAX_PHYSICS_CLIENTS]
 _ANCHOR = b"b3ConnectPhysicsDirect"  # any exported function: its address gives the library's load bias
@@ -123,6 +124,7 @@ class _Library:
 
 _lock = threading.Lock()
 _library: _Library | None = None
+_off = False
 _checked: dict[int, int | None] = {}  # client handle -> the status type of a completed cast, None: refused
 
 
@@ -153,7 +155,7 @@ def cast(client: int, start: np.ndarray, end: np.ndarray, threads: int, batch: i
     unavailable for ``client``. ``reference(start, end)`` gives ``rayTestBatch``'s arrays: a client's first
     cast is compared with it, and the client is left to ``rayTestBatch`` unless they are equal."""
     library = _get()
-    if library.lib is None:
+    if library.lib is None or _off:
         return None
     handle = library.handle(client)
     if handle is None:
@@ -189,3 +191,15 @@ def release(client: int) -> None:
 def status() -> str:
     """Whether the C path is loaded, or why not."""
     return _get().reason
+
+
+@contextlib.contextmanager
+def switched_off():
+    """Within the block :func:`cast` returns ``None``, so every cast reads ``pybullet.rayTestBatch``'s tuples
+    (for side-by-side timings; not thread-safe)."""
+    global _off
+    saved, _off = _off, True
+    try:
+        yield
+    finally:
+        _off = saved
