@@ -180,10 +180,20 @@ class PointSegNet(nn.Module):
 
     def _head(self, local, glob, points, mask, queries=None) -> torch.Tensor:
         """Logits at the rows of ``local`` (B, K, .); ``queries`` (B, K, 3) their points (default all)."""
-        h = self.local_proj(local) + self.global_proj(glob).unsqueeze(-2)
-        if self.moments:
-            x = points if mask is None else torch.where(mask.unsqueeze(-1), points, 0.0)
-            h = h + self.moment_proj(self.moment_mlp(local_moments(x, mask, self.moments, queries=queries))[-1])
+        moments = self._moments(points, mask, queries) if self.moments else None
+        return self._head_rows(local, self.global_proj(glob).unsqueeze(-2), moments)
+
+    def _moments(self, points, mask, queries=None) -> torch.Tensor:
+        """The local moments (B, K, M) at ``queries`` (B, K, 3) among each cloud's valid ``points``."""
+        x = points if mask is None else torch.where(mask.unsqueeze(-1), points, 0.0)
+        return local_moments(x, mask, self.moments, queries=queries)
+
+    def _head_rows(self, local, glob_proj, moments) -> torch.Tensor:
+        """The head's logits from its per-row inputs: ``local`` features, the projected global feature
+        (broadcast to them) and the local ``moments`` (``None`` without moments); any leading shape."""
+        h = self.local_proj(local) + glob_proj
+        if moments is not None:
+            h = h + self.moment_proj(self.moment_mlp(moments)[-1])
         h = F.relu(self.norm0(h))
         if self.rest is not None:
             h = self.rest(h)[-1]
@@ -260,17 +270,18 @@ class PointSegNet(nn.Module):
         else:
             passed = torch.arange(where.numel(), device=points.device)
         if passed.numel():
-            # the full head on the passed points, padded per cloud (its local moments look at the cloud's points)
+            # the full head on the passed points' rows only; their local moments look at their cloud's
+            # points, so the queries are padded per cloud for those alone
             pc = cloud[passed]
-            counts = torch.bincount(pc, minlength=b)
-            slot = torch.arange(passed.numel(), device=points.device) - (torch.cumsum(counts, 0) - counts)[pc]
-            q = int(counts.max())
-            local_q = local.new_zeros(b, q, local.shape[1])
-            local_q[pc, slot] = local[passed]
-            queries = points.new_zeros(b, q, 3)
-            queries[pc, slot] = points.reshape(b * n, 3)[where[passed]]
-            logits = self._head(local_q, glob, points, mask, queries=queries)
-            labels[where[passed]] = logits[pc, slot].argmax(-1)
+            moments = None
+            if self.moments:
+                counts = torch.bincount(pc, minlength=b)
+                slot = torch.arange(passed.numel(), device=points.device) - (torch.cumsum(counts, 0) - counts)[pc]
+                queries = points.new_zeros(b, int(counts.max()), 3)
+                queries[pc, slot] = points.reshape(b * n, 3)[where[passed]]
+                moments = self._moments(points, mask, queries)[pc, slot]
+            logits = self._head_rows(local[passed], self.global_proj(glob)[pc], moments)
+            labels[where[passed]] = logits.argmax(-1)
         return labels.reshape(b, n), deep, cloud
 
     def kept_features_compact(self, deep: torch.Tensor, cloud: torch.Tensor, keep: torch.Tensor, batch: int) -> torch.Tensor:
