@@ -1,0 +1,4 @@
+- experiment=obstacles
+- obstacles=mixed
+- model.sector_frames=3
+- seed=2
