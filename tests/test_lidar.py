@@ -132,9 +132,9 @@ def test_the_c_api_cast_equals_pybullet_raytestbatch_on_a_batch_of_races():
     batch.reset(seed=3)
     start, end = batch.world.ray_segments(np.arange(24))
     assert len(start) > RAY_BATCH
-    if platform.system() != "Linux":
-        pytest.skip(f"the C path reads ELF symbols: {pybullet_rays.status()}")
-    assert pybullet_rays.status() == "loaded"
+    if pybullet_rays.status() != "loaded":  # a stripped or non-ELF PyBullet: the casts use rayTestBatch
+        assert platform.system() != "Linux" or "symbol table" in pybullet_rays.status(), pybullet_rays.status()
+        pytest.skip(pybullet_rays.status())
     for _ in range(2):  # the first cast is the one checked against rayTestBatch, the second is not
         direct = pybullet_rays.cast(batch.world.client, start, end, 0, RAY_BATCH)
         body, frac = cast_segments(batch.world.client, start, end, direct=False)
