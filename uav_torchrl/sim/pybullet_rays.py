@@ -30,6 +30,7 @@ __all__ = ["cast", "release", "status", "switched_off"]
 
 _TABLE = b"sPhysicsClients1"  # pybullet.c: static b3PhysicsClientHandle sPhysicsClients1[MAX_PHYSICS_CLIENTS]
 _ANCHOR = b"b3ConnectPhysicsDirect"  # any exported function: its address gives the library's load bias
+_CHECK = b"b3CreateRaycastBatchCommandInit"  # another: where the file on disk is the loaded image, it agrees
 _MAX_CLIENTS = 1024
 # struct b3RayHitInfo (SharedMemoryPublic.h): fraction, body id, link index, hit position, hit normal
 _HIT = np.dtype([("fraction", "<f8"), ("body", "<i4"), ("link", "<i4"), ("position", "<f8", 3),
@@ -78,13 +79,17 @@ class _Library:
             self.reason = "switched off by UAV_TORCHRL_NATIVE=0"
             return
         try:
-            symbols = _elf_symbols(pb.__file__, {_TABLE, _ANCHOR})
-            if len(symbols) < 2:
+            symbols = _elf_symbols(pb.__file__, {_TABLE, _ANCHOR, _CHECK})
+            if len(symbols) < 3:
                 self.reason = f"{pb.__file__} has no ELF symbol table naming {_TABLE.decode()}"
                 return
             lib = ctypes.PyDLL(pb.__file__)  # PyDLL keeps the GIL, as pybullet's own calls do
-            anchor = ctypes.cast(getattr(lib, _ANCHOR.decode()), ctypes.c_void_p).value
-            self.table = anchor - symbols[_ANCHOR] + symbols[_TABLE]
+            address = lambda name: ctypes.cast(getattr(lib, name.decode()), ctypes.c_void_p).value  # noqa: E731
+            bias = address(_ANCHOR) - symbols[_ANCHOR]
+            if address(_CHECK) - symbols[_CHECK] != bias:  # the file was replaced since Python loaded it
+                self.reason = f"{pb.__file__} is not the PyBullet image this process loaded"
+                return
+            self.table = bias + symbols[_TABLE]
             ptr, i32 = ctypes.c_void_p, ctypes.c_int
             for name, args, result in [
                 ("b3CanSubmitCommand", [ptr], i32),
