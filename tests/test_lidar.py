@@ -165,6 +165,7 @@ def test_a_c_api_cast_that_disagrees_with_raytestbatch_leaves_the_client_on_rayt
         start = np.zeros((4, 3))
         end = np.array([[10.0, 0, 0], [10, 0.2, 0], [0, 10, 0], [10, -0.3, 0.1]])
         wrong = (np.array([-1, -1, -1, -1]), np.ones(4))
+        assert pybullet_rays.cast(client, start, end, 1, 16) is None  # not checked yet, and nothing to check against
         with pytest.warns(RuntimeWarning, match="rayTestBatch"):
             got = pybullet_rays.cast(client, start, end, 1, 16, reference=lambda s, e: wrong)
         assert got is wrong

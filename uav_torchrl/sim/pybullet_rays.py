@@ -158,7 +158,8 @@ def cast(client: int, start: np.ndarray, end: np.ndarray, threads: int, batch: i
     """Hit body ids (int64, -1 for misses) and hit fractions (float64) of the segments ``start``/``end``
     (R, 3) in chunks of ``batch`` rays, as ``pybullet.rayTestBatch`` would give them; ``None`` where this path is
     unavailable for ``client``. ``reference(start, end)`` gives ``rayTestBatch``'s arrays: a client's first
-    cast is compared with it, and the client is left to ``rayTestBatch`` unless they are equal."""
+    cast is compared with it, and the client is left to ``rayTestBatch`` unless they are equal (a client not
+    checked yet gets ``None`` without a ``reference``)."""
     library = _get()
     if library.lib is None or _off:
         return None
@@ -173,9 +174,11 @@ def cast(client: int, start: np.ndarray, end: np.ndarray, threads: int, batch: i
             return None
         hits, _ = _read(library, handle, start, end, threads, batch, completed)
         return hits
+    if reference is None:
+        return None
     hits, status_type = _read(library, handle, start, end, threads, batch, None)
-    expected = reference(start, end) if reference is not None else None
-    if hits is None or expected is None or not all(np.array_equal(a, b) for a, b in zip(hits, expected)):
+    expected = reference(start, end)
+    if hits is None or not all(np.array_equal(a, b) for a, b in zip(hits, expected)):
         _checked[handle] = None
         warnings.warn("PyBullet's ray hits read through its C API differ from pybullet.rayTestBatch's; this "
                       "client casts through rayTestBatch (the same results, more slowly)", RuntimeWarning,
