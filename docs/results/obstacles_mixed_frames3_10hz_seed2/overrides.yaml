@@ -1,0 +1,5 @@
+- experiment=obstacles
+- obstacles=mixed
+- model.sector_frames=3
+- lidar.rate_hz=10
+- seed=2
