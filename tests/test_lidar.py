@@ -137,7 +137,8 @@ def test_the_c_api_cast_equals_pybullet_raytestbatch_on_a_batch_of_races():
         pytest.skip(pybullet_rays.status())
     for _ in range(2):  # the first cast is the one checked against rayTestBatch, the second is not
         direct = pybullet_rays.cast(batch.world.client, start, end, 0, RAY_BATCH)
-        body, frac = cast_segments(batch.world.client, start, end, direct=False)
+        with pybullet_rays.switched_off():
+            body, frac = cast_segments(batch.world.client, start, end)
         assert direct is not None
         np.testing.assert_array_equal(direct[0], body)
         np.testing.assert_array_equal(direct[1], frac)

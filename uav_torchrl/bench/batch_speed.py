@@ -24,6 +24,7 @@ def _rss_mb() -> float:
 def _env_sizes_worker(cfg: dict, n: int, steps: int, repeats: int, seed: int, queue) -> None:
     torch.set_num_threads(1)
     from ..envs.torchrl_env import make_torchrl_env
+    from ..sim import pybullet_rays
 
     env = make_torchrl_env(cfg, num_envs=n)
     env.set_seed(seed)
@@ -32,7 +33,8 @@ def _env_sizes_worker(cfg: dict, n: int, steps: int, repeats: int, seed: int, qu
     env_s = median_time(lambda: env.rollout(batch_steps, break_when_any_done=False), repeats) / batch_steps
     world = env.base_env.world
     floor_s = median_time(raw_floor(world, batch_steps), repeats) / batch_steps
-    tuples_s = median_time(raw_floor(world, batch_steps, direct=False), repeats) / batch_steps
+    with pybullet_rays.switched_off():
+        tuples_s = median_time(raw_floor(world, batch_steps), repeats) / batch_steps
     queue.put({"n": n, "env_s": env_s, "floor_s": floor_s, "tuples_s": tuples_s, "rss_mb": _rss_mb()})
     env.close()
 

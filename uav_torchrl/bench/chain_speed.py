@@ -22,7 +22,7 @@ from ..envs.baseline import BaselinePolicy
 from ..envs.gate_race import GateRaceEnv
 from ..envs.pipeline import build_pipeline
 
-__all__ = ["record_frames", "bench_chain"]
+__all__ = ["record_frames", "scan_batches", "run_chain", "bench_chain"]
 
 
 def record_frames(env_cfg: dict, frames: int, seed: int = 0) -> list[TensorDict]:
@@ -46,6 +46,21 @@ def record_frames(env_cfg: dict, frames: int, seed: int = 0) -> list[TensorDict]
     finally:
         env.close()
     return out
+
+
+def scan_batches(env_cfg: dict, batches: int, size: int = 16, seed: int = 0) -> list[TensorDict]:
+    """``batches`` TensorDicts of batch [size] from one recorded baseline flight (``record_frames``), batch ``j``
+    holding frames ``j, j + batches, ...``: scans far apart in time, as a batch of envs' are."""
+    frames = record_frames(env_cfg, size * batches, seed)
+    return [torch.stack(frames[j::batches]) for j in range(batches)]
+
+
+def run_chain(stages: list, td: TensorDict) -> TensorDict:
+    """``stages`` (``build_pipeline``'s transforms) applied in turn to a copy of ``td``."""
+    td = td.clone()
+    for stage in stages:
+        td = stage(td)
+    return td
 
 
 def _time_chain(stages: list, frame: TensorDict) -> tuple[list[float], float]:

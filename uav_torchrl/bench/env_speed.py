@@ -39,10 +39,10 @@ def env_steps(env: GateRaceEnv, steps: int, seed: int) -> Callable[[], None]:
     return run
 
 
-def raw_floor(world, steps: int, direct: bool = True) -> Callable[[], None]:
+def raw_floor(world, steps: int) -> Callable[[], None]:
     """Only PyBullet: ``substeps`` stepSimulation calls and one rayTestBatch of every env's rays per step
-    (chunked as ``RaceWorld.cast`` chunks them), on a ``RaceWorld`` of any number of envs; ``direct=False``
-    reads the hits from ``pybullet.rayTestBatch``'s tuples instead of through PyBullet's C API."""
+    (chunked as ``RaceWorld.cast`` chunks them), on a ``RaceWorld`` of any number of envs; inside
+    ``pybullet_rays.switched_off()`` the hits are read from ``pybullet.rayTestBatch``'s tuples."""
     from ..sim.ray_batch import cast_segments
 
     client, substeps = world.client, world.params.substeps
@@ -52,7 +52,7 @@ def raw_floor(world, steps: int, direct: bool = True) -> Callable[[], None]:
         for _ in range(steps):
             for _ in range(substeps):
                 pb.stepSimulation(physicsClientId=client)
-            cast_segments(client, start, end, direct=direct)
+            cast_segments(client, start, end)
 
     return run
 

@@ -26,6 +26,8 @@ import warnings
 import numpy as np
 import pybullet as pb
 
+from transforms._native import ENV_SWITCH
+
 __all__ = ["cast", "release", "status", "switched_off"]
 
 _TABLE = b"sPhysicsClients1"  # pybullet.c: static b3PhysicsClientHandle sPhysicsClients1[MAX_PHYSICS_CLIENTS]
@@ -75,8 +77,8 @@ class _Library:
 
     def __init__(self):
         self.lib, self.table, self.reason = None, 0, "not tried"
-        if os.environ.get("UAV_TORCHRL_NATIVE", "1") == "0":
-            self.reason = "switched off by UAV_TORCHRL_NATIVE=0"
+        if os.environ.get(ENV_SWITCH, "1") == "0":
+            self.reason = f"switched off by {ENV_SWITCH}=0"
             return
         try:
             symbols = _elf_symbols(pb.__file__, {_TABLE, _ANCHOR, _CHECK})

@@ -26,16 +26,13 @@ def ray_segments(near: np.ndarray, far: np.ndarray, rot: np.ndarray, pos: np.nda
     return ((np.matmul(near, rot_t) + pos[:, None]).reshape(-1, 3), (np.matmul(far, rot_t) + pos[:, None]).reshape(-1, 3))
 
 
-def cast_segments(client: int, start: np.ndarray, end: np.ndarray, direct: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Hit body ids (-1 for misses) and hit fractions of the segments, in ``RAY_BATCH`` chunks; ``direct=False``
-    reads them from ``pybullet.rayTestBatch`` even where the C path is available (for comparisons)."""
+def cast_segments(client: int, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hit body ids (-1 for misses) and hit fractions of the segments, in ``RAY_BATCH`` chunks (from
+    ``pybullet.rayTestBatch``'s tuples inside ``pybullet_rays.switched_off()``, for comparisons)."""
     threads = 1 if len(start) <= 1024 else 0  # 0: PyBullet's pool (hardware threads - 1); pays on big batches
-    if direct:
-        hits = pybullet_rays.cast(client, start, end, threads, RAY_BATCH,
-                                  reference=lambda s, e: _ray_test_batch(client, s, e, threads))
-        if hits is not None:
-            return hits
-    return _ray_test_batch(client, start, end, threads)
+    hits = pybullet_rays.cast(client, start, end, threads, RAY_BATCH,
+                              reference=lambda s, e: _ray_test_batch(client, s, e, threads))
+    return hits if hits is not None else _ray_test_batch(client, start, end, threads)
 
 
 def _ray_test_batch(client: int, start: np.ndarray, end: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray]:

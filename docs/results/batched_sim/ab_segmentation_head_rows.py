@@ -4,7 +4,7 @@ Run from the repository root: python docs/results/batched_sim/ab_segmentation_he
 import torch, yaml, time, sys, subprocess, textwrap, statistics
 torch.set_num_threads(1)
 import transforms.segnet as sn
-from uav_torchrl.bench.chain_speed import record_frames
+from uav_torchrl.bench.chain_speed import run_chain, scan_batches
 from uav_torchrl.envs.pipeline import build_pipeline
 old_src = subprocess.run(["git", "show", "8b15191:transforms/segnet.py"], capture_output=True, text=True).stdout
 cls = sn.PointSegNet
@@ -19,15 +19,9 @@ def old_predict_compact(self, points, mask):
     try: return old_pc(self, points, mask)
     finally: cls._head = saved
 name = sys.argv[1]
-chain = yaml.safe_load(open(f"uav_torchrl/conf/transforms/{name}.yaml"))["transforms"]
-stages = build_pipeline(chain)
-env = {"obstacles": {"kind": "mixed"}, "rival": {"enabled": True}} if name == "obstacles" else {}
-frames = record_frames(env, 16 * 20, seed=0)
-batches = [torch.stack(frames[i::20]) for i in range(20)]
-def run(b):
-    td = b.clone()
-    for s in stages: td = s(td)
-    return td
+stages = build_pipeline(yaml.safe_load(open(f"uav_torchrl/conf/transforms/{name}.yaml"))["transforms"])
+batches = scan_batches({"obstacles": {"kind": "mixed"}, "rival": {"enabled": True}} if name == "obstacles" else {}, 20)
+run = lambda b: run_chain(stages, b)  # noqa: E731
 res = {"new": [], "old": []}
 for rep in range(4):
     for label, fn in (("new", new_pc), ("old", old_predict_compact)) if rep % 2 == 0 else (("old", old_predict_compact), ("new", new_pc)):

@@ -3,19 +3,13 @@ and single-thread linear-layer throughput here. Run from the repository root: py
 import torch, yaml, time
 torch.set_num_threads(1)
 from torch.utils.flop_counter import FlopCounterMode
-from uav_torchrl.bench.chain_speed import record_frames
+from uav_torchrl.bench.chain_speed import run_chain, scan_batches
 from uav_torchrl.envs.pipeline import build_pipeline
 import sys
 name = sys.argv[1]
-chain = yaml.safe_load(open(f"uav_torchrl/conf/transforms/{name}.yaml"))["transforms"]
-stages = build_pipeline(chain)
-env = {"obstacles": {"kind": "mixed"}, "rival": {"enabled": True}} if name == "obstacles" else {}
-frames = record_frames(env, 16 * 10, seed=0)
-batches = [torch.stack(frames[i::10]) for i in range(10)]
-def run(b):
-    td = b.clone()
-    for s in stages: td = s(td)
-    return td
+stages = build_pipeline(yaml.safe_load(open(f"uav_torchrl/conf/transforms/{name}.yaml"))["transforms"])
+batches = scan_batches({"obstacles": {"kind": "mixed"}, "rival": {"enabled": True}} if name == "obstacles" else {}, 10)
+run = lambda b: run_chain(stages, b)  # noqa: E731
 with FlopCounterMode(display=False) as fc:
     for b in batches: run(b)
 total = fc.get_total_flops() / (16 * len(batches))
