@@ -146,6 +146,7 @@ def test_privileged_sectors_read_the_simulators_truth_and_are_refused_by_the_exp
     factory = EnvFactory({"obstacles": {"kind": "static"}, "rival": {"enabled": False}}, pipeline=chain, num_envs=2)
     assert factory.truth
     env = factory()
+    env.set_seed(0)  # layouts from the seed: an unseeded reset may put no obstacle ahead within 30 steps
     td = env.reset()
     seen = 0.0
     for _ in range(30):

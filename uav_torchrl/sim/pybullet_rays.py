@@ -26,7 +26,7 @@ import warnings
 import numpy as np
 import pybullet as pb
 
-from transforms._native import ENV_SWITCH
+ENV_SWITCH = "UAV_TORCHRL_NATIVE"  # the switch of every compiled path (transforms.NativeLibrary reads the same)
 
 __all__ = ["cast", "release", "status", "switched_off"]
 
