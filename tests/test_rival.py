@@ -79,3 +79,16 @@ def test_rival_reference_lap_on_the_episodes_jittered_track():
     off = GateRaceEnv(track="soccer_easy", rival={"enabled": False})
     off.reset(seed=0)
     assert math.isnan(off.rival_reference_lap())
+
+
+@pytest.mark.parametrize("fraction", [0.2, 0.5])
+def test_the_path_climbs_to_the_first_gate_height_where_climb_fraction_says(fraction):
+    track = TrackSource("soccer_easy").fixed
+    x, y, z, yaw_deg = track.start
+    start, yaw = np.array([x, y, z]), math.radians(yaw_deg)
+    path = baseline_path(track, start, yaw, laps=1, params=RivalParams(max_speed=15.0, max_accel=14.0,
+                                                                         climb_fraction=fraction))
+    first = track.gates[0].centre
+    climb = start + fraction * np.array([math.cos(yaw), math.sin(yaw), 0.0]) * np.linalg.norm(first[:2] - start[:2])
+    climb[2] = first[2]
+    assert np.linalg.norm(path.positions - climb, axis=1).min() < 0.05  # the spline passes its waypoints

@@ -23,3 +23,13 @@ def test_the_soccer_easy_estimate_and_its_limits():
     assert lap_time_estimate(track, 15.0, 10.0) > tilt and lap_time_estimate(track, 10.0) > tilt
     with pytest.raises(ValueError, match="max_speed and max_accel must be > 0, got 0"):
         lap_time_estimate(track, 0.0)
+
+
+def test_the_estimate_places_the_climb_waypoint_where_the_lap_is_fastest():
+    track = TrackSource("soccer_easy").track(None)
+    best = lap_time_estimate(track, 15.0, 15.0)
+    at_rivals = lap_time_estimate(track, 15.0, 15.0, climb_fraction=0.2)  # the rival's: a kink before gate 0
+    assert best < at_rivals - 0.05
+    assert best <= min(lap_time_estimate(track, 15.0, 15.0, climb_fraction=f) for f in (0.3, 0.5, 0.7))
+    with pytest.raises(ValueError, match=r"rival.climb_fraction must lie in \(0, 1\).*got 1.5"):
+        lap_time_estimate(track, 15.0, 15.0, climb_fraction=1.5)

@@ -4,7 +4,8 @@ In: a track, the action's speed cap (``env.action.max_speed``), the controller's
 drone's drag. Out: the lap time of a point mass flying the planner's spline (start, climb, the gate
 centres in order, then straight on) from a standstill, with the speed capped and the acceleration within
 a budget shared by the tangential and centripetal parts (the friction circle), timed like the race: from
-t = 0 to the last gate.
+t = 0 to the last gate. The climb waypoint is placed where it gives the fastest lap (the rival's 20% of
+the way to the first gate makes a kink that costs ~0.13 s on soccer_easy).
 
 The acceleration budget is the horizontal acceleration the tilt limit allows at constant height,
 ``g * tan(max_tilt)`` (17.0 m/s^2 at 60 deg: the thrust, 4.2x the weight, is not the limit), less the drag
@@ -25,10 +26,10 @@ import numpy as np
 from ..envs.config import TrackSource
 from ..sim.controller import ControllerGains
 from ..sim.quadrotor import GRAVITY, QuadrotorParams
-from ..sim.rival import RivalParams, baseline_path
+from ..sim.rival import RivalParams, TimedPath, baseline_path
 from ..sim.track import Track
 
-__all__ = ["lap_time_estimate"]
+__all__ = ["estimate_path", "fastest_climb_fraction", "lap_time_estimate"]
 
 
 def tilt_limited_accel() -> float:
@@ -36,21 +37,41 @@ def tilt_limited_accel() -> float:
     return GRAVITY * math.tan(math.radians(ControllerGains().max_tilt_deg))
 
 
-def lap_time_estimate(track: Track, max_speed: float = 15.0, max_accel: float | None = None) -> float:
-    """Seconds from a standstill at the track's start to the last gate centre, on the planner's spline.
+CLIMB_FRACTIONS = np.round(np.arange(0.1, 0.91, 0.05), 2)  # where the climb waypoint is tried
 
-    ``max_accel`` (m/s^2) defaults to the tilt limit's ``g * tan(max_tilt)``."""
-    if max_accel is None:
-        max_accel = tilt_limited_accel()
+
+def estimate_path(track: Track, max_speed: float, max_accel: float, climb_fraction: float) -> tuple[TimedPath, int]:
+    """The timed spline the estimate flies, and its sample nearest the last gate centre (where the lap ends)."""
     if not (max_speed > 0 and max_accel > 0):
         raise ValueError(f"max_speed and max_accel must be > 0, got {max_speed}, {max_accel}")
     x, y, z, yaw_deg = track.start
+    limits = RivalParams(max_speed=max_speed, max_accel=max_accel, climb_fraction=climb_fraction)
     # run out far past the last gate: the race's timer stops there, so the estimate does not brake for it
-    path = baseline_path(track, np.array([x, y, z]), math.radians(yaw_deg), 1,
-                         RivalParams(max_speed=max_speed, max_accel=max_accel), exit_m=4 * max_speed ** 2 / max_accel)
-    last = track.gates[-1].centre
-    at_last = int(np.argmin(np.linalg.norm(path.positions - last, axis=1)))
-    return float(path.times[at_last])
+    path = baseline_path(track, np.array([x, y, z]), math.radians(yaw_deg), 1, limits,
+                         exit_m=4 * max_speed ** 2 / max_accel)
+    return path, int(np.argmin(np.linalg.norm(path.positions - track.gates[-1].centre, axis=1)))
+
+
+def fastest_climb_fraction(track: Track, max_speed: float, max_accel: float) -> float:
+    """The one of ``CLIMB_FRACTIONS`` that gives the fastest estimated lap."""
+    def lap(fraction: float) -> float:
+        path, last = estimate_path(track, max_speed, max_accel, fraction)
+        return float(path.times[last])
+    return min((float(f) for f in CLIMB_FRACTIONS), key=lap)
+
+
+def lap_time_estimate(track: Track, max_speed: float = 15.0, max_accel: float | None = None,
+                      climb_fraction: float | None = None) -> float:
+    """Seconds from a standstill at the track's start to the last gate centre, on the planner's spline.
+
+    ``max_accel`` (m/s^2) defaults to the tilt limit's ``g * tan(max_tilt)``; ``climb_fraction`` (the climb
+    waypoint's place, ``RivalParams.climb_fraction``) to the fastest of ``CLIMB_FRACTIONS``."""
+    if max_accel is None:
+        max_accel = tilt_limited_accel()
+    if climb_fraction is None:
+        climb_fraction = fastest_climb_fraction(track, max_speed, max_accel)
+    path, last = estimate_path(track, max_speed, max_accel, climb_fraction)
+    return float(path.times[last])
 
 
 def drag_at(speed: float, params: QuadrotorParams | None = None) -> float:

@@ -36,6 +36,7 @@ class RivalParams:
     lookahead_s: float = 0.25  # s: velocity feed-forward taken this far ahead (~ the velocity loop's lag)
     yaw_gain: float = 3.0  # 1/s
     obstacle_margin_m: float = 1.2  # the path's clearance from an obstacle's footprint (sim/detour.py)
+    climb_fraction: float = 0.2  # the path's climb waypoint, at the first gate's height, this far along the way to it
 
     def __post_init__(self) -> None:
         if self.max_speed <= 0 or self.max_accel <= 0:
@@ -46,6 +47,8 @@ class RivalParams:
             raise ValueError(f"rival.laps must be >= 1, got {self.laps}")
         if not (math.isfinite(self.obstacle_margin_m) and self.obstacle_margin_m > 0):
             raise ValueError(f"rival.obstacle_margin_m must be > 0 (m), got {self.obstacle_margin_m}")
+        if not 0.0 < self.climb_fraction < 1.0:
+            raise ValueError(f"rival.climb_fraction must lie in (0, 1) (of the way to the first gate), got {self.climb_fraction}")
 
 
 def catmull_rom(points: np.ndarray, samples_per_segment: int = 40, alpha: float = 0.5) -> np.ndarray:
@@ -154,7 +157,7 @@ def baseline_path(track: Track, start: np.ndarray, yaw: float, laps: int, params
     order = [(first_gate + k) % n for k in range(laps * n)]
     first = centres[order[0]]
     heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-    climb = start + 0.2 * heading * np.linalg.norm(first[:2] - start[:2])
+    climb = start + params.climb_fraction * heading * np.linalg.norm(first[:2] - start[:2])
     climb[2] = max(start[2], first[2])
     last = track.gates[order[-1]]
     exit_point = last.centre + exit_m * last.normal

@@ -10,3 +10,4 @@ position_gain: 3.0           # 1/s, pull back onto the path
 lookahead_s: 0.25            # s, velocity feed-forward look-ahead (the velocity loop's lag)
 yaw_gain: 3.0                # 1/s
 obstacle_margin_m: 1.2       # m, the path's clearance from an obstacle's footprint (sim/detour.py)
+climb_fraction: 0.2          # the path's climb waypoint, at the first gate's height, this far along the way to it
