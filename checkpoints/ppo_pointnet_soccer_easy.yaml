@@ -1,5 +1,9 @@
-# The config of checkpoints/ppo_pointnet_soccer_easy.pt (uav-train seed=0, the default recipe of this commit).
-seed: 0
+# The config of checkpoints/ppo_pointnet_soccer_easy.pt: the default recipe with the imitation teacher at 15 m/s and
+# 14 m/s^2 (uav-train seed=2 algo.warm_start.teacher_accel=14 at 73fd27a, 2026-12-21; the recipe's teacher since),
+# best.pt (32,768 PPO frames after the 30k-frame warm start) by the run's rule; the best of three seeds (0, 1, 2:
+# 9.79, 9.83, 9.60 s, all 100/100 without a collision). make eval's 100 episodes:
+# checkpoints/ppo_pointnet_soccer_easy.eval.json; docs/lap_time.md has the runs.
+seed: 2
 env:
   world:
     physics_hz: 240
@@ -60,7 +64,10 @@ env:
   gate_jitter:
     position_m: 0.3
     yaw_deg: 0.0
+  gate_scales:
+  - 1.0
   observed_gates: 2
+  state_frame: body
   track_file: null
 track:
   name: soccer_easy
@@ -139,6 +146,7 @@ lidar:
   horizontal_fov_deg: 90.0
   range_min: 0.3
   range_max: 40.0
+  rate_hz: null
   noise:
     enabled: true
     range_sigma: 0.03
@@ -157,6 +165,7 @@ rival:
   position_gain: 3.0
   lookahead_s: 0.25
   yaw_gain: 3.0
+  obstacle_margin_m: 1.2
 reward:
   progress: 1.0
   gate_pass: 2.0
@@ -167,6 +176,33 @@ reward:
   smoothness: 0.0
   potential_margin: 0.5
   potential_depth: 1.0
+obstacles:
+  kind: none
+  count: 4
+  shapes:
+  - pillar
+  - panel
+  - box
+  radius_m:
+  - 0.3
+  - 0.8
+  panel_width_m:
+  - 1.5
+  - 3.0
+  height_above_line_m:
+  - 1.0
+  - 3.0
+  lateral_offset_m: 0.3
+  gate_clearance_m: 3.0
+  motions:
+  - periodic
+  - straight
+  max_speed: 4.0
+  amplitude_m:
+  - 1.5
+  - 3.0
+  cross_angle_deg: 30.0
+  moving_fraction: 0.5
 model:
   hidden:
   - 256
@@ -174,6 +210,9 @@ model:
   distribution: tanh_normal
   use_features: true
   feature_dim: 256
+  feature_scale: 1.0
+  sectors: 0
+  sector_frames: 1
   std:
     init: 0.05
     step: 0.0
@@ -210,7 +249,7 @@ algo:
   warm_start:
     frames: 30000
     teacher_speed: 15.0
-    teacher_accel: 10.0
+    teacher_accel: 14.0
     action_noise: 0.05
     rounds: 3
     epochs: 30
@@ -220,10 +259,12 @@ algo:
     features: false
 collector:
   kind: multi_sync
-  total_frames: 200000
+  total_frames: 98304
   frames_per_batch: 4096
   workers: 2
+  envs_per_worker: 16
   ray_num_cpus: null
+  worker_timeout_s: 600.0
   reset_each_batch: false
 train:
   eval_every_frames: 32768
@@ -235,8 +276,14 @@ train:
   eval_env:
     spawn: start
     time_limit_s: 300.0
+  stages: []
 logger:
   tensorboard: true
+  wandb: false
+  mlflow: false
+  project: uav-torchrl
+  wandb_mode: offline
+  mlflow_uri: null
 transforms:
 - name: VoxelDownsample
   voxel_size: 0.15

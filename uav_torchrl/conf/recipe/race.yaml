@@ -3,10 +3,12 @@
 # Each value here replaces the group default it names (e.g. algo.lr: algo/ppo.yaml's 3e-4 -> 5e-5).
 # - observation: state + the features of the pretrained PointNet after denoise + segmentation, computed
 #   once per frame in the env (transforms=full, model=pointnet, model.encoder.freeze=true);
-# - imitation warm start: DAgger from the baseline planner flown faster (15 m/s, 10 m/s^2), 30k frames,
+# - imitation warm start: DAgger from the baseline planner flown faster (15 m/s, 14 m/s^2), 30k frames,
 #   then 4 critic-only batches, then PPO fine-tuning with a small exploration std (0.05) and a small
 #   step (lr 5e-5, 5 epochs): at racing speed the gates leave +-0.65 m, an std of 0.15 makes the
 #   planner itself hit them, and with std 0.1, lr 3e-4, 10 epochs PPO undid the warm start in 3 batches;
+#   the student laps in about the teacher's time, and PPO held the 14 m/s^2 teacher's student in 3 of 3
+#   seeds (9.60-9.83 s; at 10 m/s^2: 10.5-10.9 s) but undid those of 15 and 16 m/s^2 (docs/lap_time.md);
 # - training episodes: the goal's randomisation (start +-0.5 m / +-10 deg, gates +-0.3 m, rival on),
 #   half of them spawned mid-track (env.spawn=mixed), 40 s long; the periodic evaluation flies from the
 #   start with the full 300 s timer.
@@ -22,7 +24,7 @@ algo:
   minibatch_size: 512
   epochs: 5
   critic_loss: l2
-  warm_start: {frames: 30000, critic_batches: 4}
+  warm_start: {frames: 30000, critic_batches: 4, teacher_accel: 14.0}
 collector:
   total_frames: 98304       # 24 batches: the imitated policy laps at frame 0, PPO tunes its line (docs/training.md)
   frames_per_batch: 4096
