@@ -8,7 +8,8 @@
 #   step (lr 5e-5, 5 epochs): at racing speed the gates leave +-0.65 m, an std of 0.15 makes the
 #   planner itself hit them, and with std 0.1, lr 3e-4, 10 epochs PPO undid the warm start in 3 batches;
 #   the student laps in about the teacher's time, and PPO held the 14 m/s^2 teacher's student in 3 of 3
-#   seeds (9.60-9.83 s; at 10 m/s^2: 10.55 and 10.86 s) but undid those of 15 and 16 m/s^2 (docs/lap_time.md);
+#   seeds (9.60-9.83 s; at 10 m/s^2: 10.53-10.86 s, one seed with 2 collisions in 100) but undid those
+#   of 15 and 16 m/s^2 (docs/lap_time.md);
 # - training episodes: the goal's randomisation (start +-0.5 m / +-10 deg, gates +-0.3 m, rival on),
 #   half of them spawned mid-track (env.spawn=mixed), 40 s long; the periodic evaluation flies from the
 #   start with the full 300 s timer.
