@@ -11,6 +11,9 @@ from .gate_race import GateRaceEnv
 
 
 TRACKING = ("time", "path")
+LAUNCHES = ("path", "direct")
+LAUNCH_CLIMB_GAIN = 2.5  # 1/s: the direct launch's vertical speed per metre below the first gate's centre
+LAUNCH_CLIMB_LIMIT = 3.0  # m/s
 
 
 class BaselinePolicy:
@@ -22,17 +25,25 @@ class BaselinePolicy:
     (``RivalParams``: speed and acceleration limits) default to the env's rival, i.e. the same planner.
     ``tracking="time"`` follows the path's schedule (the rival); ``"path"`` follows the path from the
     point nearest the drone, whenever it gets there: the label a teacher should give a student that is
-    behind or ahead of the schedule (imitation, ``algo/imitation.py``).
+    behind or ahead of the schedule (imitation, ``algo/imitation.py``). ``launch="direct"`` flies at the
+    first gate at the speed cap (climbing to its centre's height), until it passes it, and the path after
+    it: tracked from a standstill, the path's schedule starts at 0 m/s and the drone chases it (the first
+    gate 0.5 s later on soccer_easy: docs/lap_time.md).
     """
 
-    def __init__(self, env: GateRaceEnv, params: RivalParams | None = None, tracking: str = "time"):
+    def __init__(self, env: GateRaceEnv, params: RivalParams | None = None, tracking: str = "time",
+                 launch: str = "path"):
         if tracking not in TRACKING:
             raise ValueError(f"tracking must be one of {TRACKING}, got {tracking!r}")
+        if launch not in LAUNCHES:
+            raise ValueError(f"launch must be one of {LAUNCHES}, got {launch!r}")
         self.env = env.unwrapped if hasattr(env, "unwrapped") else env
         self.params = params
         self.tracking = tracking
+        self.launch = launch
         self.pilot: SplinePilot | None = None
         self._index = 0
+        self._launching = False
 
     def reset(self) -> None:
         env = self.env
@@ -42,6 +53,7 @@ class BaselinePolicy:
                              obstacles=env.obstacles)
         self.pilot = SplinePilot(path, rp)
         self._index = 0
+        self._launching = self.launch == "direct" and env.progress.next_gate == 0
 
     def _path_time(self, pos: np.ndarray) -> float:
         """Schedule time of the path sample nearest ``pos``, searched a little ahead of the last one (the
@@ -56,7 +68,13 @@ class BaselinePolicy:
         s = env.agent_state()
         t = env.t if self.tracking == "time" else self._path_time(np.asarray(s.pos))
         (vx, vy, vz), yaw_rate = self.pilot.command(s, t)
-        c, si = math.cos(s.yaw), math.sin(s.yaw)
         a = env.params.action
+        self._launching = self._launching and env.progress.next_gate == 0
+        if self._launching:
+            gate = env.track.gates[0].centre
+            ahead = gate[:2] - np.asarray(s.pos)[:2]
+            vx, vy = a.max_speed * ahead / max(float(np.linalg.norm(ahead)), 1e-6)
+            vz = float(np.clip(LAUNCH_CLIMB_GAIN * (gate[2] - s.pos[2]), -LAUNCH_CLIMB_LIMIT, LAUNCH_CLIMB_LIMIT))
+        c, si = math.cos(s.yaw), math.sin(s.yaw)
         body = np.array([c * vx + si * vy, -si * vx + c * vy, vz]) / a.max_speed
         return np.clip(np.append(body, yaw_rate / a.max_yaw_rate), -1, 1).astype(np.float32)
