@@ -62,6 +62,8 @@ TABLE = [  # (what is built, how, the exception, words the one line must hold: t
     ("EncoderParams.widths", lambda: EncoderParams(widths=[]), ValueError, ["model.encoder.widths", "non-empty", "[]"]),
     ("EncoderParams.freeze", lambda: EncoderParams(pretrained=None), ValueError, ["needs model.encoder.pretrained"]),
     ("WarmStartParams", lambda: WarmStartParams(rounds=0), ValueError, ["algo.warm_start needs", "rounds"]),
+    ("WarmStartParams.teacher_launch", lambda: WarmStartParams(teacher_launch="fast"), ValueError,
+     ["algo.warm_start.teacher_launch must be one of", "'fast'"]),
     ("WarmStartParams.teacher_climb_fraction", lambda: WarmStartParams(teacher_climb_fraction=1.0), ValueError,
      ["algo.warm_start.teacher_climb_fraction must lie in (0, 1)", "got 1.0"]),
     ("PPOParams.clip_epsilon", lambda: PPOParams(clip_epsilon=1.5), ValueError, ["(0, 1)", "1.5"]),

@@ -35,6 +35,30 @@ def test_path_tracking_teacher_flies_the_lap_faster_than_the_rival():
     assert info["lap_time_s"] < 0.8 * 15.96  # the rival planner's lap (README), by the ratio the race asks
 
 
+def _first_gate_and_lap(launch: str) -> tuple[float, dict]:
+    env = GateRaceEnv(track="soccer_easy", rival={"enabled": False})
+    teacher = BaselinePolicy(env, RivalParams(max_speed=15.0, max_accel=14.0), tracking="path", launch=launch)
+    env.reset(seed=0)
+    teacher.reset()
+    first, done = None, False
+    while not done:
+        _, _, term, trunc, info = env.step(teacher())
+        if first is None and info["gates_passed"] >= 1:
+            first = env.t
+        done = term or trunc
+    return first, info
+
+
+def test_the_direct_launch_reaches_the_first_gate_sooner_and_still_laps():
+    """From a standstill the path's schedule starts at 0 m/s; flying straight at the first gate at the speed
+    cap takes ~0.5 s off the first gate and the lap (measured: 1.05 vs 1.60 s, 9.35 vs 9.85 s)."""
+    first_path, path = _first_gate_and_lap("path")
+    first_direct, direct = _first_gate_and_lap("direct")
+    assert path["completed"] and direct["completed"] and not direct["crashed"]
+    assert first_direct < first_path - 0.3
+    assert direct["lap_time_s"] < path["lap_time_s"] - 0.3
+
+
 @pytest.mark.parametrize("num_envs", [None, 4])
 def test_demonstrations_hold_observations_and_clean_teacher_labels(num_envs):
     params = WarmStartParams(frames=60, action_noise=0.05)
