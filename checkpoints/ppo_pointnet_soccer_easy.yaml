@@ -1,9 +1,10 @@
 # The config of checkpoints/ppo_pointnet_soccer_easy.pt: the default recipe with the imitation teacher at 15 m/s and
-# 14 m/s^2 (uav-train seed=2 algo.warm_start.teacher_accel=14 at 73fd27a, 2026-12-21; the recipe's teacher since),
-# best.pt (32,768 PPO frames after the 30k-frame warm start) by the run's rule; the best of three seeds (0, 1, 2:
-# 9.79, 9.83, 9.60 s, all 100/100 without a collision). make eval's 100 episodes:
-# checkpoints/ppo_pointnet_soccer_easy.eval.json; docs/lap_time.md has the runs.
-seed: 2
+# 14 m/s^2 launching straight at the first gate (uav-train seed=0 algo.warm_start.teacher_accel=14
+# algo.warm_start.teacher_launch=direct at 4b131cb, 2026-12-21; the recipe's since). best.pt by the run's rule is
+# the imitated policy at PPO frame 0: PPO's 98,304 frames made it slower (9.61-9.72 s in its periodic evaluations).
+# make eval's 100 episodes (of runs/launch-a14-seed0/checkpoints/best.pt, this file):
+# checkpoints/ppo_pointnet_soccer_easy.eval.json; docs/lap_time.md has the runs and the other seeds.
+seed: 0
 env:
   world:
     physics_hz: 240
@@ -166,6 +167,7 @@ rival:
   lookahead_s: 0.25
   yaw_gain: 3.0
   obstacle_margin_m: 1.2
+  climb_fraction: 0.2
 reward:
   progress: 1.0
   gate_pass: 2.0
@@ -250,6 +252,8 @@ algo:
     frames: 30000
     teacher_speed: 15.0
     teacher_accel: 14.0
+    teacher_climb_fraction: 0.2
+    teacher_launch: direct
     action_noise: 0.05
     rounds: 3
     epochs: 30

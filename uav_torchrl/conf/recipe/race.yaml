@@ -9,7 +9,9 @@
 #   planner itself hit them, and with std 0.1, lr 3e-4, 10 epochs PPO undid the warm start in 3 batches;
 #   the student laps in about the teacher's time, and PPO held the 14 m/s^2 teacher's student in 3 of 3
 #   seeds (9.60-9.83 s; at 10 m/s^2: 10.53-10.86 s, one seed with 2 collisions in 100) but undid those
-#   of 15 and 16 m/s^2 (docs/lap_time.md);
+#   of 15 and 16 m/s^2; the teacher launches straight at the first gate at the speed cap (its path's
+#   schedule starts at 0 m/s: 0.5 s slower to the first gate), and with that launch the student laps in
+#   9.27 s, which PPO then slows (best.pt by the run's rule is the imitated policy; docs/lap_time.md);
 # - training episodes: the goal's randomisation (start +-0.5 m / +-10 deg, gates +-0.3 m, rival on),
 #   half of them spawned mid-track (env.spawn=mixed), 40 s long; the periodic evaluation flies from the
 #   start with the full 300 s timer.
@@ -25,7 +27,7 @@ algo:
   minibatch_size: 512
   epochs: 5
   critic_loss: l2
-  warm_start: {frames: 30000, critic_batches: 4, teacher_accel: 14.0}
+  warm_start: {frames: 30000, critic_batches: 4, teacher_accel: 14.0, teacher_launch: direct}
 collector:
   total_frames: 98304       # 24 batches: the imitated policy laps at frame 0, PPO tunes its line (docs/training.md)
   frames_per_batch: 4096
