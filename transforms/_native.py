@@ -53,6 +53,12 @@ class NativeLibrary:
     return ``None`` inside a block. Also used by ``uav_torchrl.sim.native`` for the flight stack.
     """
 
+    @staticmethod
+    def off_by_environment() -> str | None:
+        """Why the compiled paths are off where ``UAV_TORCHRL_NATIVE=0`` is set, else ``None`` (the one switch of
+        every compiled or C-API path: these kernels, the flight stack, PyBullet's ray reading)."""
+        return f"switched off by {ENV_SWITCH}=0" if os.environ.get(ENV_SWITCH, "1") == "0" else None
+
     def __init__(self, source: Path, declare, what: str):
         self.source, self._declare, self.what = Path(source), declare, what
         self._lock = threading.Lock()
@@ -95,8 +101,9 @@ class NativeLibrary:
             return state["lib"]
         with self._lock:
             if not state["tried"]:
-                if os.environ.get(ENV_SWITCH, "1") == "0":
-                    state["reason"] = f"switched off by {ENV_SWITCH}=0"
+                off = self.off_by_environment()
+                if off:
+                    state["reason"] = off
                 else:
                     try:
                         lib = ctypes.CDLL(str(self._build()))

@@ -52,12 +52,14 @@ def estimate_path(track: Track, max_speed: float, max_accel: float, climb_fracti
     return path, int(np.argmin(np.linalg.norm(path.positions - track.gates[-1].centre, axis=1)))
 
 
+def _lap(track: Track, max_speed: float, max_accel: float, climb_fraction: float) -> float:
+    path, last = estimate_path(track, max_speed, max_accel, climb_fraction)
+    return float(path.times[last])
+
+
 def fastest_climb_fraction(track: Track, max_speed: float, max_accel: float) -> float:
     """The one of ``CLIMB_FRACTIONS`` that gives the fastest estimated lap."""
-    def lap(fraction: float) -> float:
-        path, last = estimate_path(track, max_speed, max_accel, fraction)
-        return float(path.times[last])
-    return min((float(f) for f in CLIMB_FRACTIONS), key=lap)
+    return min((float(f) for f in CLIMB_FRACTIONS), key=lambda f: _lap(track, max_speed, max_accel, f))
 
 
 def lap_time_estimate(track: Track, max_speed: float = 15.0, max_accel: float | None = None,
@@ -68,10 +70,9 @@ def lap_time_estimate(track: Track, max_speed: float = 15.0, max_accel: float | 
     waypoint's place, ``RivalParams.climb_fraction``) to the fastest of ``CLIMB_FRACTIONS``."""
     if max_accel is None:
         max_accel = tilt_limited_accel()
-    if climb_fraction is None:
-        climb_fraction = fastest_climb_fraction(track, max_speed, max_accel)
-    path, last = estimate_path(track, max_speed, max_accel, climb_fraction)
-    return float(path.times[last])
+    if climb_fraction is None:  # the fastest lap over the climb waypoints tried
+        return min(_lap(track, max_speed, max_accel, float(f)) for f in CLIMB_FRACTIONS)
+    return _lap(track, max_speed, max_accel, climb_fraction)
 
 
 def drag_at(speed: float, params: QuadrotorParams | None = None) -> float:

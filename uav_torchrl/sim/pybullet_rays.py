@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import os
 import struct
 import threading
 import warnings
@@ -26,7 +25,7 @@ import warnings
 import numpy as np
 import pybullet as pb
 
-ENV_SWITCH = "UAV_TORCHRL_NATIVE"  # the switch of every compiled path (transforms.NativeLibrary reads the same)
+from transforms import NativeLibrary
 
 __all__ = ["cast", "release", "status", "switched_off"]
 
@@ -77,8 +76,9 @@ class _Library:
 
     def __init__(self):
         self.lib, self.table, self.reason = None, 0, "not tried"
-        if os.environ.get(ENV_SWITCH, "1") == "0":
-            self.reason = f"switched off by {ENV_SWITCH}=0"
+        off = NativeLibrary.off_by_environment()
+        if off:
+            self.reason = off
             return
         try:
             symbols = _elf_symbols(pb.__file__, {_TABLE, _ANCHOR, _CHECK})

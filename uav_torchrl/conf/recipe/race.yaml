@@ -29,7 +29,8 @@ algo:
   critic_loss: l2
   warm_start: {frames: 30000, critic_batches: 4, teacher_accel: 14.0, teacher_launch: direct}
 collector:
-  total_frames: 98304       # 24 batches: the imitated policy laps at frame 0, PPO tunes its line (docs/training.md)
+  total_frames: 98304       # 24 batches: the imitated policy laps at frame 0; with the direct launch PPO has made it slower
+                            # in 3 of 3 seeds, so best.pt is the frame-0 policy (docs/lap_time.md)
   frames_per_batch: 4096
   envs_per_worker: 16        # 2 workers x 16 races, each batch stepped in one PyBullet world
 
