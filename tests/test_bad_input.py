@@ -68,6 +68,7 @@ TABLE = [  # (what is built, how, the exception, words the one line must hold: t
      ["algo.warm_start.teacher_climb_fraction must lie in (0, 1)", "got 1.0"]),
     ("PPOParams.clip_epsilon", lambda: PPOParams(clip_epsilon=1.5), ValueError, ["(0, 1)", "1.5"]),
     ("PPOParams.critic_loss", lambda: PPOParams(critic_loss="huber"), ValueError, ["one of", "'huber'"]),
+    ("PPOParams.anchor_coeff", lambda: PPOParams(anchor_coeff=-1.0), ValueError, ["algo.anchor_coeff must be >= 0", "-1.0"]),
     ("CollectorParams.kind", lambda: CollectorParams(kind="async"), ValueError, ["collector.kind must be one of", "'async'"]),
     ("CollectorParams.frames", lambda: CollectorParams(frames_per_batch=100, total_frames=50), ValueError,
      ["frames_per_batch (100)", "<= collector.total_frames (50)"]),

@@ -425,3 +425,32 @@ def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path
     assert [c["env"]["spawn"] for c in configs] == ["start", "random_segment"]
     stage_bests = [p for p in sorted(switched.glob("stage*/checkpoints/best.pt"))]
     assert stage_bests and (switched / "checkpoints" / "best.pt").read_bytes() == stage_bests[-1].read_bytes()
+
+
+@pytest.mark.xdist_group("straight_run")
+def test_the_anchor_holds_ppo_near_the_policy_it_started_from_and_a_resume_keeps_its_reference(tmp_path, straight_run):
+    """algo.anchor_coeff: the same 768 frames as the straight run, PPO plus the KL to the first policy: the
+    means drift far less from it; the reference rides in the checkpoints, so a resumed run (from 512 frames)
+    ends on the uninterrupted anchored run's weights."""
+    held = tmp_path / "held"
+    proc = uav_train(*tiny(held, 768, "collector.reset_each_batch=true", "algo.anchor_coeff=100"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "loss/anchor" in (held / "metrics.csv").read_text().splitlines()[0]
+    states = TensorDict({"state": torch.randn(256, 25)}, [256])
+
+    def drift(run: Path) -> float:
+        actor, _ = load_actor(run / "checkpoints" / "final.pt")
+        reference, _ = load_actor(run / "checkpoints" / "final.pt")
+        reference.module[0].load_state_dict(load_checkpoint(held / "checkpoints" / "final.pt")["extra"]["anchor"])
+        with torch.no_grad():
+            return float((actor.module[0](states.clone())["loc"] - reference.module[0](states.clone())["loc"]).abs().mean())
+
+    assert drift(held) < 0.3 * drift(straight_run), (drift(held), drift(straight_run))
+    resumed = tmp_path / "resumed"
+    proc = uav_train(*tiny(resumed, 768, "collector.reset_each_batch=true", "algo.anchor_coeff=100"),
+                     f"resume={held / 'checkpoints' / 'step_512.pt'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    a, b = (load_checkpoint(run / "checkpoints" / "final.pt") for run in (held, resumed))
+    assert all(torch.equal(a["extra"]["anchor"][k], v) for k, v in b["extra"]["anchor"].items())
+    for k, v in a["actor"].items():
+        torch.testing.assert_close(b["actor"][k], v)

@@ -67,6 +67,10 @@ class PPOParams:
     normalize_advantage: bool = True
     anneal_lr: bool = False  # linearly to 0 over collector.total_frames
     critic_loss: str = "smooth_l1"  # smooth_l1 | l2 | l1 (ClipPPOLoss's loss_critic_type)
+    # > 0: add this weight x KL(policy PPO started from || actor) to the actor's loss (algo/anchor.py), on
+    # each minibatch's states; the reference is the imitated policy after a warm start, else the policy
+    # at the first PPO batch (the resumed one), and checkpoints keep it
+    anchor_coeff: float = 0.0
     warm_start: WarmStartParams = field(default_factory=WarmStartParams)
 
     def __post_init__(self) -> None:
@@ -81,7 +85,7 @@ class PPOParams:
                 raise ValueError(f"algo.{name} must be >= 1, got {getattr(self, name)}")
         if self.critic_loss not in CRITIC_LOSSES:
             raise ValueError(f"algo.critic_loss must be one of {CRITIC_LOSSES}, got {self.critic_loss!r}")
-        for name in ("entropy_coeff", "critic_coeff", "max_grad_norm"):
+        for name in ("entropy_coeff", "critic_coeff", "max_grad_norm", "anchor_coeff"):
             if getattr(self, name) < 0:
                 raise ValueError(f"algo.{name} must be >= 0, got {getattr(self, name)}")
 

@@ -25,6 +25,7 @@ from .metrics import MetricsLogger, experiment_loggers, plot_curves
 from ..models.encoder import policy_pipeline, trains_encoder, weights_read
 from ..models.policy import gaussian_head, make_actor_critic
 from ..params import to_dict
+from .anchor import PolicyAnchor
 from .checkpoint import load_checkpoint, save_checkpoint, shipped_weights_digests
 from .collectors import make_collector
 from ..workers import kill_processes
@@ -122,6 +123,8 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
                     deactivate_vmap=trains_encoder(cfg.model))
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.algo.lr)
     frames, batches, best, warm_rounds = 0, 0, -math.inf, None
+    anchor: PolicyAnchor | None = None  # set after the warm start (algo.anchor_coeff > 0)
+    anchor_state = None
     if cfg.resume:
         state = load_checkpoint(cfg.resume)
         actor.load_state_dict(state["actor"])
@@ -132,6 +135,7 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
         frames, batches = state["frames"], state["batches"]
         best = state["extra"].get("best_eval", -math.inf)
         warm_rounds = state["extra"].get("warm_start_rounds")  # set while the warm start was unfinished
+        anchor_state = state["extra"].get("anchor")
     std = cfg.model.std
     gaussian_head(actor).set_std(std.value(frames))
 
@@ -139,7 +143,8 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
         status.set("checkpoint", frames, batches, file=name)
         path = save_checkpoint(
             ckpt_dir / name, actor=actor, critic=critic, optimizer=optimizer, frames=frames, batches=batches,
-            config=config, eval_summary=eval_summary, extra={"best_eval": best, **extra}, weights=weights,
+            config=config, eval_summary=eval_summary, weights=weights,
+            extra={"best_eval": best, **({"anchor": anchor.state_dict()} if anchor else {}), **extra},
         )
         status.set(phase, frames, batches)
         return path
@@ -176,6 +181,8 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
             raise WorkerFailure(f"a warm-start worker died ({exc}); the finished rounds are kept in "
                                 f"{ckpt_dir / 'last.pt'} (resume= continues from them)") from None
 
+    if cfg.algo.anchor_coeff > 0:  # the reference: a resumed run's own, else the policy PPO starts from
+        anchor = PolicyAnchor(actor, cfg.algo.anchor_coeff, state=anchor_state)
     total = cfg.collector.total_frames
     if frames >= total:
         raise ValueError(f"resume checkpoint is already at {frames} frames >= collector.total_frames={total}")
@@ -258,7 +265,7 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
             flat = batch.reshape(-1)
 
             # 2. PPO epochs over shuffled minibatches
-            losses = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0}
+            losses = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, **({"loss_anchor": 0.0} if anchor else {})}
             updates = 0
             for _ in range(cfg.algo.epochs):
                 for idx in torch.randperm(flat.numel(), device=device).split(cfg.algo.minibatch_size):
@@ -267,6 +274,9 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
                         loss = out["loss_critic"]
                     else:
                         loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+                        if anchor is not None:
+                            out["loss_anchor"] = anchor.loss(actor, flat[idx])
+                            loss = loss + out["loss_anchor"]
                     optimizer.zero_grad(set_to_none=True)
                     loss.backward()
                     grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.algo.max_grad_norm)

@@ -12,3 +12,4 @@ max_grad_norm: 1.0
 normalize_advantage: true
 anneal_lr: false
 critic_loss: smooth_l1
+anchor_coeff: 0.0            # > 0: KL to the policy PPO started from (the imitated one), on PPO's states
