@@ -64,6 +64,8 @@ TABLE = [  # (what is built, how, the exception, words the one line must hold: t
     ("WarmStartParams", lambda: WarmStartParams(rounds=0), ValueError, ["algo.warm_start needs", "rounds"]),
     ("WarmStartParams.teacher_launch", lambda: WarmStartParams(teacher_launch="fast"), ValueError,
      ["algo.warm_start.teacher_launch must be one of", "'fast'"]),
+    ("WarmStartParams.teacher_moving", lambda: WarmStartParams(teacher_moving="dodge"), ValueError,
+     ["algo.warm_start.teacher_moving must be one of", "'dodge'"]),
     ("WarmStartParams.teacher_climb_fraction", lambda: WarmStartParams(teacher_climb_fraction=1.0), ValueError,
      ["algo.warm_start.teacher_climb_fraction must lie in (0, 1)", "got 1.0"]),
     ("PPOParams.clip_epsilon", lambda: PPOParams(clip_epsilon=1.5), ValueError, ["(0, 1)", "1.5"]),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any, Optional
 
-from ..envs.baseline import LAUNCHES
+from ..envs.baseline import LAUNCHES, MOVING
 
 COLLECTORS = ("sync", "multi_sync", "ray")
 DEVICES = ("auto", "cpu", "cuda")
@@ -27,6 +27,9 @@ class WarmStartParams:
     teacher_accel: float = 10.0  # m/s^2 (the rival: 5)
     teacher_climb_fraction: float = 0.2  # its path's climb waypoint this far to the first gate (the rival's: 0.2)
     teacher_launch: str = "path"  # path | direct: from the start, fly at the first gate at the speed cap, then the path
+    # timed | reactive: moving obstacles crossed where their schedule finds them away (the rival's planner), or
+    # kept clear of by turning or slowing the command from where they are and go (sim/avoid.py)
+    teacher_moving: str = "timed"
     action_noise: float = 0.05  # std of the noise on the EXECUTED action (labels stay clean): states off the line
     rounds: int = 3  # DAgger rounds: the teacher flies the first, the student the others (teacher labels)
     epochs: int = 30  # regression epochs over all the data after each round
@@ -42,6 +45,8 @@ class WarmStartParams:
         if self.frames < 0 or self.epochs < 1 or self.minibatch_size < 1 or self.critic_batches < 0 or self.rounds < 1:
             raise ValueError(f"algo.warm_start needs frames >= 0, rounds, epochs, minibatch_size >= 1, critic_batches >= 0; "
                              f"got {self.frames}, {self.rounds}, {self.epochs}, {self.minibatch_size}, {self.critic_batches}")
+        if self.teacher_moving not in MOVING:
+            raise ValueError(f"algo.warm_start.teacher_moving must be one of {MOVING}, got {self.teacher_moving!r}")
         if self.teacher_launch not in LAUNCHES:
             raise ValueError(f"algo.warm_start.teacher_launch must be one of {LAUNCHES}, got {self.teacher_launch!r}")
         if not 0.0 < self.teacher_climb_fraction < 1.0:

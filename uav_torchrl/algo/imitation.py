@@ -51,7 +51,8 @@ def _collect(make_env, params: WarmStartParams, keys: list, frames: int, seed: i
     batched = bool(env.batch_size)
     limits = RivalParams(max_speed=params.teacher_speed, max_accel=params.teacher_accel,
                          climb_fraction=params.teacher_climb_fraction)
-    teachers = [BaselinePolicy(race, limits, tracking="path", launch=params.teacher_launch) for race in env.base_env.races]
+    teachers = [BaselinePolicy(race, limits, tracking="path", launch=params.teacher_launch,
+                               moving=params.teacher_moving) for race in env.base_env.races]
     rng = np.random.default_rng(seed)
     rows, count, reported = [], 0, time.monotonic()
     env.set_seed(seed)

@@ -67,7 +67,8 @@ def evaluate(cfg: EvalConfig, out_dir: Path) -> dict:
         rival["enabled"] = rival["enabled"] and cfg.baseline.with_rival  # at the same limits: the same line
         env = GateRaceEnv(env=cfg.env, track=cfg.track, lidar=cfg.lidar, rival=rival, reward=cfg.reward,
                           obstacles=cfg.obstacles)
-        policy = BaselinePolicy(env, cfg.baseline.planner(cfg.rival), tracking=cfg.baseline.tracking)
+        policy = BaselinePolicy(env, cfg.baseline.planner(cfg.rival), tracking=cfg.baseline.tracking,
+                                moving=cfg.baseline.moving)
         unwrapped = env  # the planner flies the Gymnasium env, one episode at a time
     else:
         weights = shipped_weights_digests()  # hashed once: checked against the checkpoint, then in eval.json

@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..envs.config import EnvParams
 from ..envs.reward import RewardParams
+from ..sim.avoid import MOVING
 from ..sim.lidar import LidarParams
 from ..sim.obstacles import ObstacleParams
 from ..sim.rival import RivalParams
@@ -42,6 +43,7 @@ class BaselineEvalParams:
     max_speed: Optional[float] = None  # m/s
     max_accel: Optional[float] = None  # m/s^2
     tracking: str = "time"  # "time": the rival's schedule; "path": the imitation teacher's (envs/baseline.py)
+    moving: str = "timed"  # moving obstacles: "timed" crossings (the rival's) | "reactive" (sim/avoid.py)
     with_rival: bool = False
 
     def __post_init__(self) -> None:
@@ -51,6 +53,8 @@ class BaselineEvalParams:
                 raise ValueError(f"baseline.{name} must be > 0 or null, got {value}")
         if self.tracking not in ("time", "path"):
             raise ValueError(f"baseline.tracking must be one of time, path; got {self.tracking!r}")
+        if self.moving not in MOVING:
+            raise ValueError(f"baseline.moving must be one of {', '.join(MOVING)}; got {self.moving!r}")
 
     def planner(self, rival: RivalParams) -> RivalParams:
         """The rival's planner parameters with these limits where they are set."""
