@@ -1,0 +1,7 @@
+- experiment=random_tracks
+- track=random_wide
+- seed=1
+- algo.warm_start.frames=90000
+- collector.total_frames=102400
+- algo.anchor_coeff=0.01
+- resume=runs/wide-tracks-f90k-seed1/checkpoints/last.pt
