@@ -1,9 +1,10 @@
-# The config of checkpoints/ppo_pointnet_soccer_easy.pt: the default recipe with the imitation teacher at 15 m/s and
-# 14 m/s^2 launching straight at the first gate (uav-train seed=0 algo.warm_start.teacher_accel=14
-# algo.warm_start.teacher_launch=direct at 4b131cb, 2026-12-21; the recipe's since). best.pt by the run's rule is
-# the imitated policy at PPO frame 0: PPO's 98,304 frames made it slower (9.61-9.72 s in its periodic evaluations).
-# make eval's 100 episodes (of runs/launch-a14-seed0/checkpoints/best.pt, this file):
-# checkpoints/ppo_pointnet_soccer_easy.eval.json; docs/lap_time.md has the runs and the other seeds.
+# The config of checkpoints/ppo_pointnet_soccer_easy.pt: the default recipe (teacher at 15 m/s and 14 m/s^2 launching
+# straight at the first gate, then PPO with the KL anchor to the imitated policy, algo.anchor_coeff=1.0):
+# runs/launch-a14-seed0's imitated policy (uav-train seed=0 algo.warm_start.teacher_accel=14
+# algo.warm_start.teacher_launch=direct at 4b131cb, its best.pt at PPO frame 0) resumed with
+# `uav-train seed=0 algo.anchor_coeff=1.0 resume=runs/launch-a14-seed0/checkpoints/best.pt` at e2a6ffa, 2026-12-21.
+# best.pt by the run's rule: 65,536 PPO frames (its periodic evaluation 9.25 s against 9.28 s at frame 0).
+# make eval's 100 episodes of it: checkpoints/ppo_pointnet_soccer_easy.eval.json; docs/lap_time.md has the seeds.
 seed: 0
 env:
   world:
@@ -248,6 +249,7 @@ algo:
   normalize_advantage: true
   anneal_lr: false
   critic_loss: l2
+  anchor_coeff: 1.0
   warm_start:
     frames: 30000
     teacher_speed: 15.0
@@ -310,4 +312,4 @@ transforms:
   - - lidar
     - features
 device: auto
-resume: null
+resume: runs/launch-a14-seed0/checkpoints/best.pt

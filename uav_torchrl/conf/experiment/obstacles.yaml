@@ -11,6 +11,7 @@ defaults:
 model:
   sectors: 9                 # also read ("lidar", "sectors"): the nearest obstacle per 10-deg bearing (ObstacleSectors)
 algo:
+  anchor_coeff: 0.0         # PPO moves far from the imitated student here (1-4 -> 9-10 laps of 10); the anchor is untried among obstacles
   # the teacher flies its own path with noise on the executed action (DART, one round: from a student's
   # off-line state the planner's label can point across the obstacle it planned around), between the
   # default teacher's limits and the rival's (at the rival's own the student meets it); docs/obstacles.md

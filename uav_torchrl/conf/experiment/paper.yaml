@@ -16,6 +16,7 @@ env:
   spawn: start
   time_limit_s: 300.0
 algo:
+  anchor_coeff: 0.0         # no warm start: the reference would be the random initial policy
   lr: 0.0001
   clip_epsilon: 0.2
   epochs: 40

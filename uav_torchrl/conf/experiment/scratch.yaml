@@ -34,6 +34,7 @@ model:
                        # feature weights swamped the state (0 gates at 139k frames vs 3.3 with 0.1); at 0.1 seed 2
                        # hovered, at 0.03 seeds 0, 1, 2 lap (docs/scratch.md); state-only: no effect
 algo:
+  anchor_coeff: 0.0         # no warm start: the reference would be the random initial policy
   lr: 3.0e-4
   epochs: 8
   minibatch_size: 256

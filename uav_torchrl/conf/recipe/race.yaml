@@ -11,7 +11,8 @@
 #   seeds (9.60-9.83 s; at 10 m/s^2: 10.53-10.86 s, one seed with 2 collisions in 100) but undid those
 #   of 15 and 16 m/s^2; the teacher launches straight at the first gate at the speed cap (its path's
 #   schedule starts at 0 m/s: 0.5 s slower to the first gate), and with that launch the student laps in
-#   9.27 s, which PPO then slows (best.pt by the run's rule is the imitated policy; docs/lap_time.md);
+#   9.27-9.34 s, which PPO alone then slowed or undid in 3 of 3 seeds; with a KL anchor to the imitated
+#   policy (algo.anchor_coeff) PPO holds it and shortens the lap by 0.02-0.04 s in 3 of 3 (docs/lap_time.md);
 # - training episodes: the goal's randomisation (start +-0.5 m / +-10 deg, gates +-0.3 m, rival on),
 #   half of them spawned mid-track (env.spawn=mixed), 40 s long; the periodic evaluation flies from the
 #   start with the full 300 s timer.
@@ -27,10 +28,11 @@ algo:
   minibatch_size: 512
   epochs: 5
   critic_loss: l2
+  anchor_coeff: 1.0         # KL(imitated policy || actor) on PPO's states (algo/anchor.py); experiments without a warm start set 0
   warm_start: {frames: 30000, critic_batches: 4, teacher_accel: 14.0, teacher_launch: direct}
 collector:
-  total_frames: 98304       # 24 batches: the imitated policy laps at frame 0; with the direct launch PPO has made it slower
-                            # in 3 of 3 seeds, so best.pt is the frame-0 policy (docs/lap_time.md)
+  total_frames: 98304       # 24 batches: the imitated policy laps at frame 0; the anchored PPO's best evaluations came at
+                            # 33-66k frames in 3 of 3 seeds (docs/lap_time.md)
   frames_per_batch: 4096
   envs_per_worker: 16        # 2 workers x 16 races, each batch stepped in one PyBullet world
 
