@@ -18,6 +18,7 @@ EASY = [  # a 2-gate straight track, state-only, one process, short episodes
     "env.time_limit_s=12", "env.max_distance=15", "logger.tensorboard=false", "train.eval_episodes=2",
     "env.spawn=start", "env.start_jitter.position_m=0", "env.start_jitter.yaw_deg=0", "env.gate_jitter.position_m=0",
     "algo.warm_start.frames=0", "train.eval_env=null",
+    "algo.anchor_coeff=0",  # no warm start here: the recipe's anchor would hold PPO to the random initial policy
 ]
 
 
@@ -430,13 +431,13 @@ def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path
 @pytest.mark.xdist_group("straight_run")
 def test_the_anchor_holds_ppo_near_the_policy_it_started_from_and_a_resume_keeps_its_reference(tmp_path, straight_run):
     """algo.anchor_coeff: the same 768 frames as the straight run, PPO plus the KL to the first policy: the
-    means drift far less from it; the reference rides in the checkpoints, so a resumed run (from 512 frames)
+    means drift far less from it (on fixed random states); the reference rides in the checkpoints, so a resumed run (from 512 frames)
     ends on the uninterrupted anchored run's weights."""
     held = tmp_path / "held"
     proc = uav_train(*tiny(held, 768, "collector.reset_each_batch=true", "algo.anchor_coeff=100"), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "loss/anchor" in (held / "metrics.csv").read_text().splitlines()[0]
-    states = TensorDict({"state": torch.randn(256, 25)}, [256])
+    states = TensorDict({"state": torch.randn(256, 25, generator=torch.Generator().manual_seed(0))}, [256])
 
     def drift(run: Path) -> float:
         actor, _ = load_actor(run / "checkpoints" / "final.pt")
@@ -445,7 +446,7 @@ def test_the_anchor_holds_ppo_near_the_policy_it_started_from_and_a_resume_keeps
         with torch.no_grad():
             return float((actor.module[0](states.clone())["loc"] - reference.module[0](states.clone())["loc"]).abs().mean())
 
-    assert drift(held) < 0.3 * drift(straight_run), (drift(held), drift(straight_run))
+    assert drift(held) < 0.3 * drift(straight_run), (drift(held), drift(straight_run))  # 0.19 on 2026-12-21
     resumed = tmp_path / "resumed"
     proc = uav_train(*tiny(resumed, 768, "collector.reset_each_batch=true", "algo.anchor_coeff=100"),
                      f"resume={held / 'checkpoints' / 'step_512.pt'}", cwd=tmp_path)

@@ -183,6 +183,10 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
 
     if cfg.algo.anchor_coeff > 0:  # the reference: a resumed run's own, else the policy PPO starts from
         anchor = PolicyAnchor(actor, cfg.algo.anchor_coeff, state=anchor_state)
+        if not cfg.resume and not cfg.algo.warm_start.frames:
+            print(f"uav-train: warning: algo.anchor_coeff={cfg.algo.anchor_coeff} holds PPO near its untrained initial "
+                  "policy (algo.warm_start.frames=0 and no resume=); set algo.anchor_coeff=0 to learn without it",
+                  file=sys.stderr)
     total = cfg.collector.total_frames
     if frames >= total:
         raise ValueError(f"resume checkpoint is already at {frames} frames >= collector.total_frames={total}")

@@ -15,7 +15,7 @@ TRACKING = ("time", "path")
 LAUNCHES = ("path", "direct")
 LAUNCH_CLIMB_GAIN = 2.5  # 1/s: the direct launch's vertical speed per metre below the first gate's centre
 LAUNCH_CLIMB_LIMIT = 3.0  # m/s
-NO_TURN_NEAR_GATE_M = 5.0  # closer to the next gate's centre the reactive planner only slows (a turn meets the frame)
+NO_TURN_NEAR_GATE_M = 10.0  # closer to the next gate's centre the reactive planner only slows (a turn there misses it: ~1 s at 12 m/s)
 RIVAL_RADIUS_M = 0.3  # the rival as the reactive planner keeps clear of it (a drone's arms reach ~0.2 m)
 
 
