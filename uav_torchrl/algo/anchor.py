@@ -18,10 +18,9 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.modules import ProbabilisticActor
 
+from ..models.policy import mean_module
 
-def mean_module(actor: ProbabilisticActor):
-    """The actor's deterministic part: observations in, ``loc`` and ``scale`` out."""
-    return actor.module[0]
+REFERENCE_LOC_KEY = "anchor_loc"  # the reference's means, written once per collected batch by ``mark``
 
 
 class PolicyAnchor:
@@ -30,7 +29,8 @@ class PolicyAnchor:
     In: the actor to copy (its weights now are the reference), ``coeff`` (the KL's weight, > 0) and
     optionally ``state`` (a reference kept in a checkpoint, ``state_dict()``'s output). ``loss`` takes the
     live actor and a minibatch holding the actor's observation keys and returns a scalar tensor that
-    back-propagates into the live actor only.
+    back-propagates into the live actor only; ``mark(batch)`` writes the reference's means into a batch
+    once, so that the PPO epochs over its minibatches do not run the frozen copy again each time.
     """
 
     def __init__(self, actor: ProbabilisticActor, coeff: float, state: dict | None = None):
@@ -44,11 +44,16 @@ class PolicyAnchor:
     def state_dict(self) -> dict:
         return self.reference.state_dict()
 
+    @torch.no_grad()
+    def reference_loc(self, batch: TensorDictBase) -> torch.Tensor:
+        return self.reference(batch.select(*self.reference.in_keys).clone())["loc"]
+
+    def mark(self, batch: TensorDictBase) -> None:
+        batch[REFERENCE_LOC_KEY] = self.reference_loc(batch)
+
     def loss(self, actor: ProbabilisticActor, batch: TensorDictBase) -> torch.Tensor:
         live = mean_module(actor)
-        inputs = batch.select(*live.in_keys)
-        with torch.no_grad():
-            ref_loc = self.reference(inputs.clone())["loc"]
-        out = live(inputs.clone())
+        ref_loc = batch[REFERENCE_LOC_KEY] if REFERENCE_LOC_KEY in batch.keys() else self.reference_loc(batch)
+        out = live(batch.select(*live.in_keys).clone())
         kl = ((out["loc"] - ref_loc) ** 2 / (2.0 * out["scale"].detach() ** 2)).sum(-1)
         return self.coeff * kl.mean()

@@ -21,6 +21,7 @@ import torch
 from tensordict import TensorDict
 
 from ..envs.baseline import BaselinePolicy
+from ..models.policy import mean_module
 from ..workers import die_with_parent, kill_processes
 from ..sim.rival import RivalParams
 from .config import WarmStartParams
@@ -171,7 +172,7 @@ def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: s
     """
     from ..models.encoder import FEATURES_KEY
 
-    module = actor.module[0]  # the TensorDictModule (or Sequential, with an encoder) writing loc and scale
+    module = mean_module(actor)
     trainable = [p for n, p in module.named_parameters() if not n.endswith("log_std")]
     opt = torch.optim.Adam(trainable, lr=params.lr)
     if not params.features and FEATURES_KEY in demos.keys(True):

@@ -267,6 +267,8 @@ def _train(cfg, out_dir: Path, status: RunStatus, stop: Stop) -> dict:
             with torch.no_grad():
                 advantage(batch)
             flat = batch.reshape(-1)
+            if anchor is not None:
+                anchor.mark(flat)  # the frozen reference's means, once for all the epochs
 
             # 2. PPO epochs over shuffled minibatches
             losses = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, **({"loss_anchor": 0.0} if anchor else {})}

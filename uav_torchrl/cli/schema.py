@@ -16,7 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..envs.config import EnvParams
 from ..envs.reward import RewardParams
-from ..sim.avoid import MOVING
+from ..envs.baseline import MOVING, TRACKING
 from ..sim.lidar import LidarParams
 from ..sim.obstacles import ObstacleParams
 from ..sim.rival import RivalParams
@@ -51,8 +51,8 @@ class BaselineEvalParams:
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise ValueError(f"baseline.{name} must be > 0 or null, got {value}")
-        if self.tracking not in ("time", "path"):
-            raise ValueError(f"baseline.tracking must be one of time, path; got {self.tracking!r}")
+        if self.tracking not in TRACKING:
+            raise ValueError(f"baseline.tracking must be one of {', '.join(TRACKING)}; got {self.tracking!r}")
         if self.moving not in MOVING:
             raise ValueError(f"baseline.moving must be one of {', '.join(MOVING)}; got {self.moving!r}")
 

@@ -54,14 +54,18 @@ class BaselinePolicy:
         self.pilot: SplinePilot | None = None
         self._index = 0
         self._launching = False
+        self._movers: tuple = ()
 
     def reset(self) -> None:
         env = self.env
         s = env.agent_state()
         rp = self.params if self.params is not None else env.rival_params
-        obstacles = env.obstacles if self.moving == "timed" else tuple(ob for ob in env.obstacles if not ob.moves)
+        # reactive: the path goes around the static obstacles; the moving ones are the filter's, each step
+        reactive = self.moving == "reactive"
+        self._movers = tuple(ob for ob in env.obstacles if ob.moves) if reactive else ()
+        planned = tuple(ob for ob in env.obstacles if not ob.moves) if reactive else env.obstacles
         path = baseline_path(env.track, np.asarray(s.pos), s.yaw, env.params.laps, rp, first_gate=env.progress.next_gate,
-                             obstacles=obstacles)
+                             obstacles=planned)
         self.pilot = SplinePilot(path, rp)
         self._index = 0
         self._launching = self.launch == "direct" and env.progress.next_gate == 0
@@ -92,7 +96,7 @@ class BaselinePolicy:
             gate = env.track.gates[env.progress.next_gate].centre
             turns = float(np.linalg.norm(np.asarray(s.pos) - gate)) > NO_TURN_NEAR_GATE_M
             vx, vy, vz = avoid_moving(np.asarray(s.pos), np.asarray(s.vel), np.array([vx, vy, vz]), env.t,
-                                      env.obstacles, others, turns)
+                                      self._movers, others, turns)
         c, si = math.cos(s.yaw), math.sin(s.yaw)
         body = np.array([c * vx + si * vy, -si * vx + c * vy, vz]) / a.max_speed
         return np.clip(np.append(body, yaw_rate / a.max_yaw_rate), -1, 1).astype(np.float32)

@@ -190,6 +190,12 @@ def make_actor_critic(state_dim: int, params: ModelParams) -> tuple[Probabilisti
     return actor, critic
 
 
+def mean_module(actor: ProbabilisticActor):
+    """The actor's deterministic part (a TensorDictModule, or a Sequential with an encoder): observations in,
+    ``loc`` and ``scale`` out."""
+    return actor.module[0]
+
+
 def gaussian_head(actor: ProbabilisticActor) -> GaussianHead:
     for m in actor.modules():
         if isinstance(m, GaussianHead):
