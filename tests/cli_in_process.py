@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import sys
+from pathlib import Path
 
 
 def run_main(main, *overrides: str) -> tuple[int, str]:
@@ -20,3 +22,13 @@ def run_main(main, *overrides: str) -> tuple[int, str]:
     finally:
         sys.argv = argv
     return code, err.getvalue()
+
+
+def eval_in_process(*overrides: str) -> dict:
+    """``uav-eval`` with ``overrides`` (one of them ``hydra.run.dir=``) run here: the eval.json it wrote."""
+    from uav_torchrl.cli.eval import main
+
+    out = next(o.split("=", 1)[1] for o in overrides if o.startswith("hydra.run.dir="))
+    code, err = run_main(main, *overrides)
+    assert code == 0, err[-3000:]
+    return json.loads((Path(out) / "eval.json").read_text())

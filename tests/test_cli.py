@@ -16,6 +16,8 @@ from uav_torchrl.params import to_dict
 from uav_torchrl.sim.lidar import LidarParams
 from uav_torchrl.sim.rival import RivalParams
 
+from .cli_in_process import eval_in_process, run_main
+
 EVAL_FIELDS = {
     "episodes", "completion_rate", "completion_rate_ci95", "gates_passed_mean", "collision_rate", "lap_time_median_s",
     "baseline_lap_time_median_s", "seed", "checkpoint",
@@ -30,9 +32,7 @@ def run_cli(module: str, *overrides: str, cwd: Path) -> subprocess.CompletedProc
 
 def test_eval_baseline_completes_a_lap_of_soccer_easy(tmp_path):
     out = tmp_path / "run"
-    proc = run_cli("uav_torchrl.cli.eval", "checkpoint=baseline", "episodes=1", f"hydra.run.dir={out}", cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    summary = json.loads((out / "eval.json").read_text())
+    summary = eval_in_process("checkpoint=baseline", "episodes=1", f"hydra.run.dir={out}")
     assert EVAL_FIELDS <= set(summary)
     assert summary["completion_rate"] == 1.0 and summary["collision_rate"] == 0.0
     assert summary["completion_rate_ci95"] == [pytest.approx(0.2065, abs=1e-3), 1.0]  # 1 of 1: Wilson 21-100%
@@ -62,8 +62,6 @@ def test_baseline_beside_the_rival_collides_at_its_limits_and_laps_when_faster(t
 def test_bad_overrides_fail_before_any_work(tmp_path):
     from uav_torchrl.cli.eval import main
 
-    from .cli_in_process import run_main
-
     bad_value = run_cli("uav_torchrl.cli.eval", "env.spawn=sideways", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
     assert bad_value.returncode == 2 and "env.spawn must be one of" in bad_value.stderr  # the real command line once
     table = [  # (override, exit code, what stderr says); the same entry point, run in this process
@@ -85,8 +83,10 @@ def test_bad_overrides_fail_before_any_work(tmp_path):
 def test_track_file_override_and_invalid_track_file(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump({"name": "x", "start": {"x": 0, "y": 0, "z": 0.1, "yaw_deg": 0}, "gates": []}))
-    proc = run_cli("uav_torchrl.cli.eval", f"env.track_file={bad}", f"hydra.run.dir={tmp_path / 'r'}", cwd=tmp_path)
-    assert proc.returncode == 2 and "at least 2 gates" in proc.stderr
+    from uav_torchrl.cli.eval import main
+
+    code, err = run_main(main, f"env.track_file={bad}", f"hydra.run.dir={tmp_path / 'r'}")
+    assert code == 2 and "at least 2 gates" in err
 
 
 def load_group(path: str) -> dict:
@@ -162,23 +162,21 @@ def test_every_experiment_preset_composes_into_a_valid_training_config():
 
 def test_the_same_uav_eval_command_twice_gives_identical_episode_rows(tmp_path):
     """A checkpoint (the full chain, LiDAR noise, start and gate jitter, the rival): run to run, the
-    per-episode rows are the same bit for bit."""
+    per-episode rows are the same bit for bit, from a fresh interpreter and from this test process (whose
+    random generators other tests have moved)."""
     checkpoint = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_soccer_easy.pt"
-    rows = []
-    for name in ("a", "b"):
-        proc = run_cli("uav_torchrl.cli.eval", f"checkpoint={checkpoint}", "episodes=2", "plot=false",
-                       "env.start_jitter.position_m=0.5", "env.gate_jitter.position_m=0.3", f"hydra.run.dir={tmp_path / name}",
-                       cwd=tmp_path)
-        assert proc.returncode == 0, proc.stderr[-2000:]
-        rows.append(json.loads((tmp_path / name / "eval.json").read_text())["per_episode"])
+    overrides = [f"checkpoint={checkpoint}", "episodes=2", "plot=false", "env.start_jitter.position_m=0.5",
+                 "env.gate_jitter.position_m=0.3"]
+    proc = run_cli("uav_torchrl.cli.eval", *overrides, f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [json.loads((tmp_path / "a" / "eval.json").read_text())["per_episode"],
+            eval_in_process(*overrides, f"hydra.run.dir={tmp_path / 'b'}")["per_episode"]]
     assert rows[0] == rows[1] and len(rows[0]) == 2
     assert rows[0][0]["seed"] != rows[0][1]["seed"] and rows[0][0]["steps"] > 50
 
 
 def test_uav_bench_refuses_bad_parts_and_batch_sizes_before_any_work(tmp_path):
     from uav_torchrl.cli.bench import main
-
-    from .cli_in_process import run_main
 
     for i, (override, message) in enumerate([("parts=[nope]", "unknown bench part(s) ['nope']"),
                                              ("batch_sizes=[0,4]", "take integers >= 1, got [0]"),

@@ -7,6 +7,7 @@ The kill -9 sweep over the training phases is ``python -m tests.fault_injection`
 import json
 import os
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -40,16 +41,26 @@ def wait_for(predicate, timeout: float, what: str) -> None:
         time.sleep(0.05)
 
 
-def finished_run(tmp_path: Path) -> tuple[Path, Path, bytes]:
-    """A finished 256-frame run: its folder, its ``last.pt`` and that file's bytes (to check it stays intact)."""
-    run = tmp_path / "run"
-    first = uav_train(*tiny(run, 256), cwd=tmp_path)
+@pytest.fixture(scope="module")
+def finished_256(tmp_path_factory) -> Path:
+    """A finished 256-frame run, trained once for the tests of the ``finished_run`` group."""
+    run = tmp_path_factory.mktemp("finished") / "run"
+    first = uav_train(*tiny(run, 256), cwd=run.parent)
     assert first.returncode == 0, first.stderr[-2000:]
+    return run
+
+
+def finished_run(tmp_path: Path, source: Path) -> tuple[Path, Path, bytes]:
+    """A copy of the finished run ``source`` in ``tmp_path``: its folder, its ``last.pt`` and that file's bytes
+    (to check it stays intact)."""
+    run = tmp_path / "run"
+    shutil.copytree(source, run, ignore=shutil.ignore_patterns("*.lock"))
     last = run / "checkpoints" / "last.pt"
     return run, last, last.read_bytes()
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+# SIGTERM goes through the same handler (test_a_signal_inside_a_held_block_... tries both): make test-all
+@pytest.mark.parametrize("signum", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.slow)])
 def test_a_signal_in_the_warm_start_exits_cleanly_and_resume_keeps_the_finished_rounds(tmp_path, signum):
     run = tmp_path / "run"
     # started with SIGINT ignored, as a background job of a non-interactive shell starts it: the run sets its own
@@ -121,8 +132,9 @@ def test_sigint_in_the_ppo_loop_saves_last_and_leaves_no_worker(tmp_path):
     wait_for(lambda: not group_alive(proc.pid), 10, "the workers to exit")
 
 
-def test_a_full_disk_fails_clearly_and_keeps_the_previous_checkpoint(tmp_path):
-    run, last, before = finished_run(tmp_path)
+@pytest.mark.xdist_group("finished_run")
+def test_a_full_disk_fails_clearly_and_keeps_the_previous_checkpoint(tmp_path, finished_256):
+    run, last, before = finished_run(tmp_path, finished_256)
 
     def small_files():  # a file-size limit below a checkpoint: its write fails with EFBIG, the process lives
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
@@ -174,8 +186,9 @@ def test_an_unwritable_run_folder_is_refused_in_one_line(tmp_path):
     assert not (folder / "run").exists()
 
 
-def test_a_non_finite_update_stops_the_run_and_overwrites_no_checkpoint(tmp_path):
-    run, last, before = finished_run(tmp_path)
+@pytest.mark.xdist_group("finished_run")
+def test_a_non_finite_update_stops_the_run_and_overwrites_no_checkpoint(tmp_path, finished_256):
+    run, last, before = finished_run(tmp_path, finished_256)
     # Adam moves every weight by ~lr per step: at lr=1e30 the next forward overflows to inf, the loss to nan
     proc = uav_train(*tiny(run, 768), f"resume={last}", "algo.lr=1e30", cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr[-2000:]
@@ -202,7 +215,7 @@ def test_two_runs_on_one_folder_are_refused_and_a_killed_runs_lock_does_not_bloc
     RunLock(tmp_path / "other").release()  # kill -9 freed it
 
 
-@pytest.mark.parametrize("fault", ["dies", "hangs"])
+@pytest.mark.parametrize("fault", ["dies", pytest.param("hangs", marks=pytest.mark.slow)])  # hangs: make test-all (~45 s)
 def test_a_worker_that_dies_or_hangs_ends_the_run_with_a_clear_error(tmp_path, fault):
     run = tmp_path / "run"
     overrides = [o.replace("collector=sync", "collector=multi_sync") for o in tiny(run, 100_000)]
@@ -221,10 +234,9 @@ def test_a_worker_that_dies_or_hangs_ends_the_run_with_a_clear_error(tmp_path, f
     wait_for(lambda: not group_alive(proc.pid), 15, "the workers to be gone")
 
 
-def test_the_status_file_names_the_phase_and_ends_done(tmp_path):
-    run = tmp_path / "run"
-    proc = uav_train(*tiny(run, 256), cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+@pytest.mark.xdist_group("finished_run")
+def test_the_status_file_names_the_phase_and_ends_done(finished_256):
+    run = finished_256
     status = json.loads((run / "status.json").read_text())
     assert status["phase"] == "done" and status["frames"] == 256 and status["interrupted"] is False
 

@@ -17,6 +17,8 @@ from uav_torchrl.envs.config import CONF_DIR
 from uav_torchrl.recording import EpisodeRecorder, TruncatedEpisodeError, read_episode
 from uav_torchrl.sim.track import load_track
 
+from .cli_in_process import eval_in_process, run_main
+
 TRACK = load_track(CONF_DIR / "track" / "soccer_easy.yaml")
 STEPS = 60
 
@@ -167,10 +169,8 @@ def run_cli(module: str, *overrides: str, cwd: Path) -> subprocess.CompletedProc
 
 def test_eval_record_then_replay(tmp_path):
     out = tmp_path / "run"
-    proc = run_cli("uav_torchrl.cli.eval", "checkpoint=baseline", "episodes=1", "record=true", "plot=false",
-                   f"hydra.run.dir={out}", cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    steps = json.loads((out / "eval.json").read_text())["per_episode"][0]["steps"]
+    steps = eval_in_process("checkpoint=baseline", "episodes=1", "record=true", "plot=false",
+                            f"hydra.run.dir={out}")["per_episode"][0]["steps"]
     ep = read_episode(out / "episodes" / "ep_0.mcap")
     assert ep["topics"]["/rl/step"] == ep["topics"]["/lidar/raw"] == steps
     assert ep["/rl/episode"]["gates_passed"] == 12 and ep["metadata"]["episode"]["checkpoint"] == "baseline"
@@ -183,8 +183,10 @@ def test_eval_record_then_replay(tmp_path):
     cut = tmp_path / "cut.mcap"
     data = (out / "episodes" / "ep_0.mcap").read_bytes()
     cut.write_bytes(data[: len(data) - 100])
-    bad = run_cli("uav_torchrl.cli.replay", f"path={cut}", f"hydra.run.dir={tmp_path / 'r2'}", cwd=tmp_path)
-    assert bad.returncode == 2 and "cut short" in bad.stderr
+    from uav_torchrl.cli.replay import main as replay_main
+
+    code, err = run_main(replay_main, f"path={cut}", f"hydra.run.dir={tmp_path / 'r2'}")
+    assert code == 2 and "cut short" in err
     shutil.rmtree(out / "episodes")
 
 

@@ -62,7 +62,8 @@ def test_obstacles_block_legs_and_stay_clear_of_every_gate(kind, track):
             assert all(footprint_distance(g.centre, ob) >= params.gate_clearance_m for g in t.gates)
             # the obstacle (or its sweep) crosses the straight line of one leg
             legs = [(a.centre, b.centre) for a, b in zip(t.gates, t.gates[1:] + t.gates[:1])]
-            crossed = [min(footprint_distance(a + f * (b - a), ob) for f in np.linspace(0, 1, 101)) < 0 for a, b in legs]
+            along = np.linspace(0, 1, 101)[:, None]
+            crossed = [footprint_distance(a + along * (b - a), ob).min() < 0 for a, b in legs]
             assert any(crossed)
             if not ob.moves:
                 a, b = legs[crossed.index(True)]
@@ -224,21 +225,19 @@ def test_the_obstacle_chain_keeps_the_obstacles_points_that_the_full_chain_drops
 def test_the_shipped_obstacle_policy_laps_an_unseen_static_layout_through_its_point_cloud(tmp_path):
     """checkpoints/ppo_pointnet_obstacles.pt: its config names the obstacle group and the sector input; on the
     first layout of its evaluation (seed 100000, jitter as there) it laps, ahead of the detouring rival."""
-    import subprocess
-    import sys
     from pathlib import Path
 
     from uav_torchrl.algo.checkpoint import load_checkpoint
+
+    from .cli_in_process import eval_in_process
 
     ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_obstacles.pt"
     config = load_checkpoint(ckpt)["config"]
     assert config["obstacles"]["kind"] == "static" and config["model"]["sectors"] == 9
     assert [t["name"] for t in config["transforms"]][-1] == "ObstacleSectors"
-    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "obstacles=static",
-                           "episodes=1", "seed=100000", "env.start_jitter.position_m=0.5", "env.start_jitter.yaw_deg=10",
-                           "env.gate_jitter.position_m=0.3", "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    episode = json.loads((tmp_path / "eval" / "eval.json").read_text())["per_episode"][0]
+    episode = eval_in_process(f"checkpoint={ckpt}", "obstacles=static", "episodes=1", "seed=100000",
+                              "env.start_jitter.position_m=0.5", "env.start_jitter.yaw_deg=10",
+                              "env.gate_jitter.position_m=0.3", "plot=false",
+                              f"hydra.run.dir={tmp_path / 'eval'}")["per_episode"][0]
     assert episode["completed"] and not episode["crashed"], episode
     assert episode["lap_time_s"] < episode["rival_lap_time_s"]

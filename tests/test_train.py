@@ -12,6 +12,10 @@ from tensordict import TensorDict
 
 from uav_torchrl.algo.checkpoint import load_actor, load_checkpoint
 
+from uav_torchrl.cli.train import main as train_main
+
+from .cli_in_process import eval_in_process, run_main
+
 DATA = Path(__file__).parent / "data"
 EASY = [  # a 2-gate straight track, state-only, one process, short episodes
     f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "collector=sync", "model=mlp", "transforms=none",
@@ -43,7 +47,7 @@ def straight_run(tmp_path_factory) -> Path:
 
 
 @pytest.mark.xdist_group("straight_run")  # one worker runs the tests that share the run, and builds it once
-def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path, straight_run):
+def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path, straight_run, capsys):
     out = tmp_path / "run"
     first = uav_train(*tiny(out, 512, "collector.reset_each_batch=true"), cwd=tmp_path)
     assert first.returncode == 0, first.stderr[-3000:]
@@ -89,11 +93,13 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path, straight_ru
         torch.testing.assert_close(v, s[k])
     kept = {p: p.read_bytes() for p in [out / "checkpoints" / "last.pt", out / "metrics.csv",
                                          out / ".hydra" / "overrides.yaml"]}
-    done = uav_train(*tiny(out, 768, "collector.reset_each_batch=true"), cwd=tmp_path)
-    assert done.returncode == 0 and "is finished (768 frames" in done.stdout, done.stderr[-3000:]
-    other = uav_train(*tiny(out, 768, "collector.reset_each_batch=true", "algo.lr=0.001"), cwd=tmp_path)
-    assert other.returncode == 2
-    assert other.stderr.strip().splitlines()[-1] == (
+    # (the finished and the refused command stop before any training: run in this process)
+    capsys.readouterr()
+    code, err = run_main(train_main, *tiny(out, 768, "collector.reset_each_batch=true"))
+    assert code == 0 and "is finished (768 frames" in capsys.readouterr().out, err[-3000:]
+    code, err = run_main(train_main, *tiny(out, 768, "collector.reset_each_batch=true", "algo.lr=0.001"))
+    assert code == 2
+    assert err.strip().splitlines()[-1] == (
         f"error: run folder {out} holds another run ({out / 'checkpoints' / 'last.pt'}, 768 frames) whose config "
         f"differs in algo.lr; choose another hydra.run.dir, or resume={out / 'checkpoints' / 'last.pt'} to "
         "continue that run with this config")
@@ -101,12 +107,9 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path, straight_ru
 
     # the trained checkpoint evaluates through uav-eval, against the baseline fields of eval.json
     ev_dir = tmp_path / "eval"
-    ev = subprocess.run(
-        [sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={straight_dir / 'checkpoints' / 'final.pt'}",
-         "episodes=2", f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "env.time_limit_s=5", "record=true",
-         f"hydra.run.dir={ev_dir}"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    assert ev.returncode == 0, ev.stderr[-3000:]
-    summary = json.loads((ev_dir / "eval.json").read_text())
+    summary = eval_in_process(f"checkpoint={straight_dir / 'checkpoints' / 'final.pt'}", "episodes=2",
+                              f"env.track_file={DATA / 'two_gates.yaml'}", "rival=none", "env.time_limit_s=5", "record=true",
+                              f"hydra.run.dir={ev_dir}")
     assert summary["episodes"] == 2 and summary["checkpoint"].endswith("final.pt")
     assert {"completion_rate", "gates_passed_mean", "collision_rate", "lap_time_median_s"} <= set(summary)
     assert (ev_dir / "topdown.png").is_file()
@@ -118,10 +121,6 @@ def test_checkpoint_round_trip_and_resume_continue_the_run(tmp_path, straight_ru
 
 
 def test_bad_overrides_fail_clearly(tmp_path):
-    from uav_torchrl.cli.train import main
-
-    from .cli_in_process import run_main
-
     neg = uav_train("algo.lr=-1", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)  # the real command line once
     assert neg.returncode == 2 and "algo.lr must be > 0" in neg.stderr
     table = [  # (overrides, exit code, what stderr says); the same entry point, run in this process
@@ -135,7 +134,7 @@ def test_bad_overrides_fail_clearly(tmp_path):
          "train.stages[0].from_frames=900 must lie between"),
     ]
     for i, (overrides, code, message) in enumerate(table):
-        got, err = run_main(main, *overrides, f"hydra.run.dir={tmp_path / str(i)}")
+        got, err = run_main(train_main, *overrides, f"hydra.run.dir={tmp_path / str(i)}")
         assert got == code and message in err, (overrides, got, err[-500:])
         assert not (tmp_path / str(i) / "checkpoints").exists()
 
@@ -186,15 +185,6 @@ def test_short_training_clearly_beats_a_random_policy(tmp_path):
     assert learned > random + 5.0, (learned, random)
 
 
-def test_multi_sync_collector_with_two_worker_processes(tmp_path):
-    out = tmp_path / "run"
-    overrides = [o.replace("collector=sync", "collector=multi_sync") for o in tiny(out, 512, "env.time_limit_s=5")]
-    proc = uav_train(*overrides, "collector.workers=2", cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert json.loads((out / "summary.json").read_text()) == {"frames": 512, "batches": 2, "interrupted": False}
-    assert (out / "curves.png").is_file() and (out / "metrics.csv").read_text().count("\n") == 3
-
-
 @pytest.mark.slow  # ~23 s; test_two_job_multirun_completes covers multirun in the fast suite
 def test_parallel_multirun_with_the_joblib_launcher(tmp_path):
     sweep = tmp_path / "sweep"
@@ -242,12 +232,10 @@ def test_pointnet_fine_tuned_end_to_end_trains_the_encoder_and_evaluates(tmp_pat
     enc = {k.split("module.encoder.", 1)[1]: v for k, v in trained.items() if "module.encoder." in k}
     assert set(enc) == set(shipped)
     assert any(not torch.equal(enc[k], shipped[k]) for k in shipped)  # fine-tuned, starting from the shipped one
-    ev = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={out / 'checkpoints' / 'final.pt'}",
-                         "episodes=1", "rival=none", f"env.track_file={DATA / 'two_gates.yaml'}", "env.time_limit_s=3",
-                         "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True,
-                        text=True, timeout=600)
-    assert ev.returncode == 0, ev.stderr[-3000:]
-    assert json.loads((tmp_path / "eval" / "eval.json").read_text())["episodes"] == 1
+    ev = eval_in_process(f"checkpoint={out / 'checkpoints' / 'final.pt'}", "episodes=1", "rival=none",
+                         f"env.track_file={DATA / 'two_gates.yaml'}", "env.time_limit_s=3", "plot=false",
+                         f"hydra.run.dir={tmp_path / 'eval'}")
+    assert ev["episodes"] == 1
 
 
 def test_train_select_final_keeps_the_last_weights_as_best(tmp_path):
@@ -262,7 +250,7 @@ def test_train_select_final_keeps_the_last_weights_as_best(tmp_path):
     assert "eval/completion_rate" in (out / "metrics.csv").read_text().splitlines()[0]
 
 
-def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
+def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path, capsys):
     """algo.warm_start: DAgger before PPO, warm_start.json, an evaluation at frame 0 that can be best.pt."""
     out = tmp_path / "run"
     proc = uav_train(*tiny(out, 256, "algo.warm_start.frames=300", "algo.warm_start.rounds=2",
@@ -276,24 +264,20 @@ def test_warm_started_run_evaluates_the_imitated_policy_first(tmp_path):
     assert row0[0] == "0" and row0[header.index("eval/gates_passed_mean")] != ""
     assert (out / "checkpoints" / "best.pt").is_file()
     # uav-eval takes the observation layout the policy was trained with (3 observed gates, the heading frame)
-    ev = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={out / 'checkpoints' / 'best.pt'}",
-                         "episodes=1", "rival=none", f"env.track_file={DATA / 'two_gates.yaml'}", "env.time_limit_s=3",
-                         "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True,
-                        text=True, timeout=600)
-    assert ev.returncode == 0, ev.stderr[-3000:]
-    assert "trained with env.observed_gates=3" in ev.stdout and "trained with env.state_frame=heading" in ev.stdout
+    capsys.readouterr()
+    eval_in_process(f"checkpoint={out / 'checkpoints' / 'best.pt'}", "episodes=1", "rival=none",
+                    f"env.track_file={DATA / 'two_gates.yaml'}", "env.time_limit_s=3", "plot=false",
+                    f"hydra.run.dir={tmp_path / 'eval'}")
+    said = capsys.readouterr().out
+    assert "trained with env.observed_gates=3" in said and "trained with env.state_frame=heading" in said
     # the LiDAR's rate is a condition of the evaluation: said, and left as asked
-    assert "trained with lidar.rate_hz=10.0; evaluating with lidar.rate_hz=None" in ev.stdout
+    assert "trained with lidar.rate_hz=10.0; evaluating with lidar.rate_hz=None" in said
 
 
 def test_shipped_checkpoint_flies_a_lap_from_a_fresh_clone(tmp_path):
     """checkpoints/ppo_pointnet_soccer_easy.pt with the shipped transform weights: one evaluated lap."""
     ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_soccer_easy.pt"
-    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "episodes=1",
-                           "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    ev = eval_in_process(f"checkpoint={ckpt}", "episodes=1", "plot=false", f"hydra.run.dir={tmp_path / 'eval'}")
     assert ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
     assert ev["lap_time_median_s"] <= 0.8 * ev["baseline_lap_time_median_s"]
 
@@ -303,11 +287,8 @@ def test_shipped_scratch_checkpoint_laps_ahead_of_the_rival_and_was_trained_with
     ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_mlp_scratch.pt"
     config = load_checkpoint(ckpt)["config"]
     assert config["algo"]["warm_start"]["frames"] == 0 and config["env"]["state_frame"] == "heading"
-    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "episodes=2", "num_envs=2",
-                           "env.start_jitter.position_m=0.5", "env.gate_jitter.position_m=0.3", "plot=false",
-                           f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    ev = eval_in_process(f"checkpoint={ckpt}", "episodes=2", "num_envs=2", "env.start_jitter.position_m=0.5",
+                         "env.gate_jitter.position_m=0.3", "plot=false", f"hydra.run.dir={tmp_path / 'eval'}")
     assert ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
     assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
 
@@ -318,25 +299,18 @@ def test_shipped_pointnet_scratch_checkpoint_laps_from_the_point_cloud_chain_wit
     config = load_checkpoint(ckpt)["config"]
     assert config["algo"]["warm_start"]["frames"] == 0 and config["model"]["use_features"]
     assert [t["name"] for t in config["transforms"]] == ["VoxelDownsample", "ScoreDenoise", "PointSegmentation"]
-    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "episodes=2", "num_envs=2",
-                           "lidar.rate_hz=10", "env.start_jitter.position_m=0.5", "env.gate_jitter.position_m=0.3",
-                           "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    ev = eval_in_process(f"checkpoint={ckpt}", "episodes=2", "num_envs=2", "lidar.rate_hz=10", "env.start_jitter.position_m=0.5",
+                         "env.gate_jitter.position_m=0.3", "plot=false", f"hydra.run.dir={tmp_path / 'eval'}")
     assert ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
     assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
 
 
-def test_shipped_random_track_checkpoint_laps_an_unseen_track_ahead_of_the_rival(tmp_path):
+def test_shipped_random_track_checkpoint_laps_an_unseen_track_ahead_of_the_rival(tmp_path, capsys):
     """checkpoints/ppo_pointnet_random_tracks.pt (the curriculum) on a procedural track it never trained on."""
     ckpt = Path(__file__).resolve().parents[1] / "checkpoints" / "ppo_pointnet_random_tracks.pt"
-    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={ckpt}", "episodes=1",
-                           "track=random", "seed=500000", "env.time_limit_s=40", "plot=false",
-                           f"hydra.run.dir={tmp_path / 'eval'}"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "trained with env.observed_gates=3" in proc.stdout  # the curriculum observes 3 gates
-    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    ev = eval_in_process(f"checkpoint={ckpt}", "episodes=1", "track=random", "seed=500000", "env.time_limit_s=40", "plot=false",
+                         f"hydra.run.dir={tmp_path / 'eval'}")
+    assert "trained with env.observed_gates=3" in capsys.readouterr().out  # the curriculum observes 3 gates
     assert ev["track"] == "random" and ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
     assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
 
@@ -345,12 +319,9 @@ def test_shipped_random_track_checkpoint_laps_a_hand_drawn_track_it_never_traine
     """checkpoints/ppo_pointnet_random_tracks.pt on the kidney (conf/track/held_out/): its concave bay is the
     drawn tracks' hardest turn; the policy laps it with the rival flying, ahead of the rival."""
     root = Path(__file__).resolve().parents[1]
-    proc = subprocess.run([sys.executable, "-m", "uav_torchrl.cli.eval", f"checkpoint={root / 'checkpoints' / 'ppo_pointnet_random_tracks.pt'}",
-                           "episodes=1", f"env.track_file={root / 'conf' / 'track' / 'held_out' / 'kidney.yaml'}",
-                           "env.time_limit_s=60", "plot=false", f"hydra.run.dir={tmp_path / 'eval'}"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    ev = eval_in_process(f"checkpoint={root / 'checkpoints' / 'ppo_pointnet_random_tracks.pt'}", "episodes=1",
+                         f"env.track_file={root / 'conf' / 'track' / 'held_out' / 'kidney.yaml'}", "env.time_limit_s=60",
+                         "plot=false", f"hydra.run.dir={tmp_path / 'eval'}")
     assert ev["track"] == "kidney" and ev["completion_rate"] == 1.0 and ev["collision_rate"] == 0.0
     assert ev["lap_time_median_s"] < ev["baseline_lap_time_median_s"]
 
@@ -387,21 +358,24 @@ def test_batched_collection_settings_are_refused_clearly():
 
 
 def test_multi_process_collection_lets_episodes_run_across_batches(tmp_path):
-    """TorchRL's multi-process collectors reset every env in ``set_seed``: reseeding them between batches
-    cut each episode at the batch boundary, so a 1 s timer (20 steps) never fired with 16 steps per env
-    per batch. Each of the 8 envs must end an episode (the timer, if nothing else) within 4 batches."""
+    """collector=multi_sync with two worker processes trains to the end and writes its files. TorchRL's
+    multi-process collectors reset every env in ``set_seed``: reseeding them between batches cut each episode
+    at the batch boundary, so a 1 s timer (20 steps) never fired with 16 steps per env per batch. Each of the
+    8 envs must end an episode (the timer, if nothing else) within 4 batches."""
     out = tmp_path / "run"
     overrides = [o.replace("collector=sync", "collector=multi_sync") for o in tiny(out, 512)]
     proc = uav_train(*overrides, "collector.workers=2", "collector.envs_per_worker=4", "collector.frames_per_batch=128",
                      "env.time_limit_s=1", "algo.epochs=1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads((out / "summary.json").read_text()) == {"frames": 512, "batches": 4, "interrupted": False}
+    assert (out / "curves.png").is_file()
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     assert len(rows) == 4
     assert sum(int(r["train/episodes"]) for r in rows) >= 8, [r["train/episodes"] for r in rows]
 
 
 @pytest.mark.xdist_group("straight_run")
-def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path, straight_run):
+def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path, straight_run, capsys):
     """train.stages: with no override, two stages give the uninterrupted run's weights (the resume is exact);
     an override applies from its frame on; the run's best.pt and final.pt are its stages'; rerunning the
     command skips the finished stages."""
@@ -414,9 +388,11 @@ def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path
     a = load_checkpoint(straight / "checkpoints" / "final.pt")["actor"]
     b = load_checkpoint(staged / "checkpoints" / "final.pt")["actor"]
     assert all(torch.equal(a[k], b[k]) for k in a)
-    again = uav_train(*args, cwd=tmp_path)
-    assert again.returncode == 0 and "stage" not in again.stdout.split("{")[0]  # nothing trained again
-    assert json.loads(again.stdout.strip().splitlines()[-1])["frames"] == 768
+    capsys.readouterr()
+    code, err = run_main(train_main, *args)  # the same command again, in this process: it trains nothing
+    said = capsys.readouterr().out
+    assert code == 0 and "stage" not in said.split("{")[0], err[-3000:]
+    assert json.loads(said.strip().splitlines()[-1])["frames"] == 768
 
     switched = tmp_path / "switched"
     proc = uav_train(*tiny(switched, 768, "train.stages=[{from_frames:512,env:{spawn:random_segment}}]"),

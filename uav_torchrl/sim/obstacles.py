@@ -232,13 +232,15 @@ def draw_layout(track: Track, params: ObstacleParams, rng: np.random.Generator,
     return tuple(layout)
 
 
-def footprint_distance(point: np.ndarray, obstacle: Obstacle) -> float:
-    """Horizontal distance from ``point`` (>= 2 coordinates) to ``obstacle``'s footprint (negative inside)."""
+def footprint_distance(point: np.ndarray, obstacle: Obstacle) -> float | np.ndarray:
+    """Horizontal distance from ``point`` (>= 2 coordinates, or points (..., >= 2)) to ``obstacle``'s footprint
+    (negative inside): a float for one point, an array (...) for several."""
     p0, p1, r = obstacle.footprint()
-    q = np.asarray(point, float)[:2]
+    q = np.asarray(point, float)[..., :2]
     d = p1 - p0
-    t = 0.0 if not d.any() else float(np.clip(np.dot(q - p0, d) / np.dot(d, d), 0.0, 1.0))
-    return float(np.linalg.norm(q - (p0 + t * d)) - r)
+    t = np.zeros(q.shape[:-1]) if not d.any() else np.clip((q - p0) @ d / np.dot(d, d), 0.0, 1.0)
+    dist = np.linalg.norm(q - (p0 + t[..., None] * d), axis=-1) - r
+    return float(dist) if dist.ndim == 0 else dist
 
 
 def obstacle_to_dict(obstacle: Obstacle) -> dict:

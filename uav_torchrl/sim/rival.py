@@ -188,7 +188,6 @@ def _around_footprints(waypoints: np.ndarray, obstacles: tuple[Obstacle, ...], p
         detoured = detour(waypoints, obstacles, margin)
         margin += 0.5
     return detoured
-    return path
 
 
 class SplinePilot:
