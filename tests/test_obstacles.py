@@ -1,6 +1,5 @@
 """Obstacles only the LiDAR sees (``obstacles=none|static|dynamic``): layouts, physics, sensing, the planner."""
 
-import json
 import math
 
 import numpy as np
@@ -59,7 +58,7 @@ def test_obstacles_block_legs_and_stay_clear_of_every_gate(kind, track):
         assert layout, "every layout of these tracks has obstacles"
         for ob in layout:
             moving.append(ob.moves)
-            assert all(footprint_distance(g.centre, ob) >= params.gate_clearance_m for g in t.gates)
+            assert footprint_distance(t.centres, ob).min() >= params.gate_clearance_m
             # the obstacle (or its sweep) crosses the straight line of one leg
             legs = [(a.centre, b.centre) for a, b in zip(t.gates, t.gates[1:] + t.gates[:1])]
             along = np.linspace(0, 1, 101)[:, None]
@@ -164,16 +163,13 @@ def test_the_obstacles_group_yaml_equals_the_code_defaults_and_bad_values_are_re
 def test_uav_eval_of_the_planner_with_dynamic_obstacles_records_and_replays_them(tmp_path):
     """The CLI takes the group: the planner laps among dynamic obstacles, the recording holds the layout and
     the moving bodies, uav-replay draws them, and the top-down plots are written."""
-    from uav_torchrl.cli.eval import main as eval_main
     from uav_torchrl.cli.replay import main as replay_main
     from uav_torchrl.recording.mcap_reader import read_episode
 
-    from .cli_in_process import run_main
+    from .cli_in_process import eval_in_process, run_main
 
     run = tmp_path / "eval"
-    code, err = run_main(eval_main, "checkpoint=baseline", "episodes=1", "record=true", "obstacles=dynamic", f"hydra.run.dir={run}")
-    assert code == 0, err
-    summary = json.loads((run / "eval.json").read_text())
+    summary = eval_in_process("checkpoint=baseline", "episodes=1", "record=true", "obstacles=dynamic", f"hydra.run.dir={run}")
     assert summary["completion_rate"] == 1.0 and summary["collisions_by_cause"]["obstacle"] == 0
     assert (run / "topdown.png").stat().st_size > 0
     ep = read_episode(run / "episodes" / "ep_0.mcap")

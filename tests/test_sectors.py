@@ -12,6 +12,7 @@ from torchrl.envs import Compose
 from transforms import OBSTACLE_CLASS, ObstacleSectors, obstacle_sectors
 from uav_torchrl.envs.config import CONF_DIR
 from uav_torchrl.envs.gate_race import GateRaceEnv
+from uav_torchrl.models.policy import mean_module
 from uav_torchrl.envs.pipeline import build_pipeline
 from uav_torchrl.models.policy import SECTORS_KEY, ModelParams, gaussian_head, make_actor_critic
 from uav_torchrl.sim.obstacles import Obstacle
@@ -71,10 +72,10 @@ def test_the_heads_read_the_sectors_unscaled_and_a_fresh_head_ignores_them():
     assert list(actor.in_keys)[:3] == ["state", ("lidar", "features"), SECTORS_KEY]
     td = TensorDict({"state": torch.randn(4, 25), "lidar": {"features": torch.randn(4, 256),
                                                             "sectors": torch.rand(4, 9)}}, [4])
-    loc = actor.module[0](td.clone())["loc"]
+    loc = mean_module(actor)(td.clone())["loc"]
     td2 = td.clone()
     td2["lidar", "sectors"] = torch.zeros(4, 9)
-    torch.testing.assert_close(actor.module[0](td2)["loc"], loc)  # zero-initialised columns
+    torch.testing.assert_close(mean_module(actor)(td2)["loc"], loc)  # zero-initialised columns
     head = gaussian_head(actor).head
     with torch.no_grad():
         head.net[0].weight.normal_(0, 0.1)

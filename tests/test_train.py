@@ -13,6 +13,7 @@ from tensordict import TensorDict
 from uav_torchrl.algo.checkpoint import load_actor, load_checkpoint
 
 from uav_torchrl.cli.train import main as train_main
+from uav_torchrl.models.policy import mean_module
 
 from .cli_in_process import eval_in_process, run_main
 
@@ -418,9 +419,9 @@ def test_the_anchor_holds_ppo_near_the_policy_it_started_from_and_a_resume_keeps
     def drift(run: Path) -> float:
         actor, _ = load_actor(run / "checkpoints" / "final.pt")
         reference, _ = load_actor(run / "checkpoints" / "final.pt")
-        reference.module[0].load_state_dict(load_checkpoint(held / "checkpoints" / "final.pt")["extra"]["anchor"])
+        mean_module(reference).load_state_dict(load_checkpoint(held / "checkpoints" / "final.pt")["extra"]["anchor"])
         with torch.no_grad():
-            return float((actor.module[0](states.clone())["loc"] - reference.module[0](states.clone())["loc"]).abs().mean())
+            return float((mean_module(actor)(states.clone())["loc"] - mean_module(reference)(states.clone())["loc"]).abs().mean())
 
     assert drift(held) < 0.3 * drift(straight_run), (drift(held), drift(straight_run))  # 0.19 on 2026-12-21
     resumed = tmp_path / "resumed"

@@ -60,10 +60,10 @@ class BaselinePolicy:
         env = self.env
         s = env.agent_state()
         rp = self.params if self.params is not None else env.rival_params
-        # reactive: the path goes around the static obstacles; the moving ones are the filter's, each step
-        reactive = self.moving == "reactive"
-        self._movers = tuple(ob for ob in env.obstacles if ob.moves) if reactive else ()
-        planned = tuple(ob for ob in env.obstacles if not ob.moves) if reactive else env.obstacles
+        planned = env.obstacles
+        if self.moving == "reactive":  # the path goes around the static obstacles; the moving ones are the filter's
+            self._movers = tuple(ob for ob in planned if ob.moves)
+            planned = tuple(ob for ob in planned if not ob.moves)
         path = baseline_path(env.track, np.asarray(s.pos), s.yaw, env.params.laps, rp, first_gate=env.progress.next_gate,
                              obstacles=planned)
         self.pilot = SplinePilot(path, rp)

@@ -158,8 +158,9 @@ def _legs(track: Track, params: ObstacleParams) -> list[int]:
     return [k for k, length in enumerate(lengths) if length > 2 * (params.gate_clearance_m + params.radius_m[0])]
 
 
-def _clear_of_gates(track: Track, obstacle: Obstacle, clearance: float) -> bool:
-    return all(footprint_distance(g.centre, obstacle) >= clearance for g in track.gates)
+def _clear_of(points, obstacle: Obstacle, clearance: float) -> bool:
+    """Whether ``obstacle``'s footprint stays ``clearance`` from every one of ``points`` (none: True)."""
+    return len(points) == 0 or float(np.min(footprint_distance(np.asarray(points, float), obstacle))) >= clearance
 
 
 def _draw_one(track: Track, leg: int, params: ObstacleParams, rng: np.random.Generator) -> Obstacle:
@@ -225,8 +226,7 @@ def draw_layout(track: Track, params: ObstacleParams, rng: np.random.Generator,
     for leg in sorted(int(k) for k in chosen):
         for _ in range(20):
             obstacle = _on_grid(_draw_one(track, leg, params, rng))
-            if _clear_of_gates(track, obstacle, params.gate_clearance_m) and all(
-                    footprint_distance(q, obstacle) >= keep_clear_m for q in keep_clear):
+            if _clear_of(track.centres, obstacle, params.gate_clearance_m) and _clear_of(keep_clear, obstacle, keep_clear_m):
                 layout.append(obstacle)
                 break
     return tuple(layout)
