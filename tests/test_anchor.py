@@ -5,7 +5,8 @@ import torch
 from tensordict import TensorDict
 
 from uav_torchrl.algo.anchor import PolicyAnchor, mean_module
-from uav_torchrl.models.policy import ModelParams, gaussian_head, make_actor_critic
+from uav_torchrl.models.config import ModelParams
+from uav_torchrl.models.policy import gaussian_head, make_actor_critic
 
 
 def state_only_actor(seed: int = 0):

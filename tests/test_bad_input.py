@@ -17,8 +17,7 @@ from uav_torchrl.envs.gate_race import GateRaceEnv
 from uav_torchrl.envs.reward import RewardParams
 from uav_torchrl.envs.torchrl_env import EnvFactory, make_torchrl_env
 from uav_torchrl.files.run_lock import RunLock
-from uav_torchrl.models.encoder import EncoderParams
-from uav_torchrl.models.policy import ModelParams, StdSchedule
+from uav_torchrl.models.config import EncoderParams, ModelParams, StdSchedule
 from uav_torchrl.sim.controller import ControllerGains
 from uav_torchrl.sim.lidar import LidarNoiseParams, LidarParams
 from uav_torchrl.sim.quadrotor import QuadrotorParams

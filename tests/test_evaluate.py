@@ -9,7 +9,8 @@ import torch
 from uav_torchrl.algo.evaluate import run_torchrl_episodes, wilson_interval
 from uav_torchrl.algo.rollout_stats import episode_stats, evaluate_policy
 from uav_torchrl.envs.torchrl_env import EnvFactory
-from uav_torchrl.models.policy import ModelParams, make_actor_critic
+from uav_torchrl.models.config import ModelParams
+from uav_torchrl.models.policy import make_actor_critic
 
 DATA = Path(__file__).parent / "data"
 CFG = {"env": {"track_file": str(DATA / "two_gates.yaml"), "time_limit_s": 3.0, "max_distance": 15.0,
@@ -73,7 +74,7 @@ def test_wilson_intervals_match_the_textbook_values_and_reject_bad_counts():
 
 def test_uav_eval_says_where_its_conditions_differ_from_the_checkpoints_training():
     """The LiDAR's rate and the obstacle task are the evaluation's to choose: a note each, values kept."""
-    from uav_torchrl.cli.eval import condition_notes
+    from uav_torchrl.cli.evaluation import condition_notes
 
     trained = {"lidar": {"rate_hz": 10.0}, "obstacles": {"kind": "static"}}
     same = {"lidar": {"rate_hz": 10.0}, "obstacles": {"kind": "static"}}

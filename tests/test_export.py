@@ -14,7 +14,8 @@ from uav_torchrl.algo.checkpoint import load_policy
 from uav_torchrl.export.program import policy_program
 from uav_torchrl.export.write import export_policy, record_examples
 from uav_torchrl.models.encoder import _Encode
-from uav_torchrl.models.policy import ModelParams, gaussian_head, make_actor_critic
+from uav_torchrl.models.config import ModelParams
+from uav_torchrl.models.policy import gaussian_head, make_actor_critic
 from uav_torchrl.params import build
 
 ROOT = Path(__file__).resolve().parents[1]

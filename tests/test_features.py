@@ -9,7 +9,7 @@ from transforms import PointNetEncoder, PointNetFeatures, VoxelDownsample, load_
 from transforms.testing import RandomCloudEnv
 from uav_torchrl.envs.pipeline import build_pipeline
 from uav_torchrl.models.encoder import policy_pipeline
-from uav_torchrl.models.policy import ModelParams
+from uav_torchrl.models.config import ModelParams
 from uav_torchrl.params import build
 
 

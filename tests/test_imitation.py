@@ -13,7 +13,8 @@ from uav_torchrl.algo.imitation import TEACHER_KEY, collect_demonstrations, dagg
 from uav_torchrl.envs.baseline import BaselinePolicy
 from uav_torchrl.envs.gate_race import GateRaceEnv
 from uav_torchrl.envs.torchrl_env import EnvFactory
-from uav_torchrl.models.policy import ModelParams, make_actor_critic
+from uav_torchrl.models.config import ModelParams
+from uav_torchrl.models.policy import make_actor_critic
 from uav_torchrl.sim.rival import RivalParams
 
 DATA = Path(__file__).parent / "data"

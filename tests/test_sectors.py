@@ -14,7 +14,8 @@ from uav_torchrl.envs.config import CONF_DIR
 from uav_torchrl.envs.gate_race import GateRaceEnv
 from uav_torchrl.models.policy import mean_module
 from uav_torchrl.envs.pipeline import build_pipeline
-from uav_torchrl.models.policy import SECTORS_KEY, ModelParams, gaussian_head, make_actor_critic
+from uav_torchrl.models.config import SECTORS_KEY, ModelParams
+from uav_torchrl.models.policy import gaussian_head, make_actor_critic
 from uav_torchrl.sim.obstacles import Obstacle
 
 

@@ -10,26 +10,50 @@ Pipeline order used by the project: LidarNoise -> VoxelDownsample -> (ScoreDenoi
 loop) and holds its outputs in between.
 
 To add a transform: give it its own module (subclass ``transforms._base.CloudTransform`` to get
-reset handling for free), import it here and list its names in ``__all__``.
+reset handling for free), add its names to ``_LAZY`` and ``__all__`` here. The names load on first use:
+``import transforms`` alone imports no torch.
 """
 
-from ._native import NativeLibrary
-from ._native import status as kernels_status
-from ._native import switched_off as kernels_switched_off
-from .denoise import WEIGHTS_PATH as DENOISE_WEIGHTS
-from .denoise import ScoreDenoise, ScoreDenoiseNet, score_denoise
-from .features import PointNetFeatures
-from .ground import GroundRemoval, ransac_ground_mask
-from .new_scans import NewScansOnly
-from .noise import LidarNoise, lidar_noise, lidar_range_noise
-from .knn import knn_graph
-from .pointnet import ENCODER_FILE, WEIGHTS_DIR, PointNetEncoder, load_pointnet_encoder, masked_max_pool
-from .segmentation import CLASSES as SEGMENT_CLASSES
-from .segmentation import SEGMENT_FILE, PointSegmentation, load_segmentation_model, segment_points
-from .sectors import OBSTACLE_CLASS, ObstacleSectors, obstacle_sectors
-from .segnet import PointSegNet
-from .voxel import VoxelDownsample, voxel_downsample, voxel_downsample_exportable
-from .weights_file import load_weights, save_weights
+import importlib
+
+# name -> (module, attribute): each module is imported on first use of one of its names (PEP 562), so that
+# `from transforms import NativeLibrary` (the simulator's C build helper) does not import torch
+_LAZY = {
+    "NativeLibrary": ("_build", "NativeLibrary"),
+    "kernels_status": ("_native", "status"),
+    "kernels_switched_off": ("_native", "switched_off"),
+    "DENOISE_WEIGHTS": ("denoise", "WEIGHTS_PATH"),
+    "ScoreDenoise": ("denoise", "ScoreDenoise"),
+    "ScoreDenoiseNet": ("denoise", "ScoreDenoiseNet"),
+    "score_denoise": ("denoise", "score_denoise"),
+    "PointNetFeatures": ("features", "PointNetFeatures"),
+    "GroundRemoval": ("ground", "GroundRemoval"),
+    "ransac_ground_mask": ("ground", "ransac_ground_mask"),
+    "NewScansOnly": ("new_scans", "NewScansOnly"),
+    "LidarNoise": ("noise", "LidarNoise"),
+    "lidar_noise": ("noise", "lidar_noise"),
+    "lidar_range_noise": ("noise", "lidar_range_noise"),
+    "knn_graph": ("knn", "knn_graph"),
+    "ENCODER_FILE": ("pointnet", "ENCODER_FILE"),
+    "WEIGHTS_DIR": ("pointnet", "WEIGHTS_DIR"),
+    "PointNetEncoder": ("pointnet", "PointNetEncoder"),
+    "load_pointnet_encoder": ("pointnet", "load_pointnet_encoder"),
+    "masked_max_pool": ("pointnet", "masked_max_pool"),
+    "SEGMENT_CLASSES": ("segmentation", "CLASSES"),
+    "SEGMENT_FILE": ("segmentation", "SEGMENT_FILE"),
+    "PointSegmentation": ("segmentation", "PointSegmentation"),
+    "load_segmentation_model": ("segmentation", "load_segmentation_model"),
+    "segment_points": ("segmentation", "segment_points"),
+    "OBSTACLE_CLASS": ("sectors", "OBSTACLE_CLASS"),
+    "ObstacleSectors": ("sectors", "ObstacleSectors"),
+    "obstacle_sectors": ("sectors", "obstacle_sectors"),
+    "PointSegNet": ("segnet", "PointSegNet"),
+    "VoxelDownsample": ("voxel", "VoxelDownsample"),
+    "voxel_downsample": ("voxel", "voxel_downsample"),
+    "voxel_downsample_exportable": ("voxel", "voxel_downsample_exportable"),
+    "load_weights": ("weights_file", "load_weights"),
+    "save_weights": ("weights_file", "save_weights"),
+}
 
 __all__ = [
     # transforms
@@ -72,3 +96,17 @@ __all__ = [
     "kernels_status",
     "kernels_switched_off",
 ]
+
+
+def __getattr__(name: str):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'transforms' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{module}", __name__), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list:
+    return sorted(set(globals()) | set(__all__))

@@ -180,7 +180,8 @@ def load_checked(path: str | Path, now: dict[str, str] | None = None) -> tuple[d
 
 def policy_from_state(state: dict[str, Any]):
     """The actor and critic (eval mode) and the run config of a checkpoint read by ``load_checkpoint``."""
-    from ..models.policy import ModelParams, make_actor_critic
+    from ..models.config import ModelParams
+    from ..models.policy import make_actor_critic
     from ..params import build
 
     config = state["config"]

@@ -18,10 +18,12 @@ import os
 import threading
 import time
 from pathlib import Path
-
-import torch
+from typing import TYPE_CHECKING
 
 from ..files.atomic import atomic_write_json
+
+if TYPE_CHECKING:
+    import torch
 
 PHASES = ("start", "warm_start", "start_collector", "collect", "update", "evaluate", "checkpoint", "done")
 
@@ -85,10 +87,6 @@ def check_finite(loss: torch.Tensor, grad_norm: torch.Tensor, batches: int, fram
             raise TrainingDiverged(f"non-finite {name} ({v}) in PPO batch {batches} (at {frames} frames): the run "
                                    f"stops before the update; the checkpoints written before are intact "
                                    f"(lower algo.lr or algo.max_grad_norm, then resume= from last.pt)")
-
-
-def weights_finite(*modules) -> bool:
-    return all(bool(torch.isfinite(p).all()) for m in modules for p in m.parameters())
 
 
 class RunStatus:

@@ -170,7 +170,7 @@ def fit_actor(actor, demos: TensorDict, params: WarmStartParams, distribution: s
     Only the parameters that produce ``loc`` train (the std is the schedule's or its own parameter). Unless
     ``params.features``, the PointNet features are zeroed for the regression, the obstacle sectors not (see ``WarmStartParams``).
     """
-    from ..models.encoder import FEATURES_KEY
+    from ..models.config import FEATURES_KEY
 
     module = mean_module(actor)
     trainable = [p for n, p in module.named_parameters() if not n.endswith("log_std")]

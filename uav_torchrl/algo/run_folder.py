@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..params import to_dict
-from .checkpoint import load_checkpoint
 
 IGNORED = ("resume", "collector.total_frames")  # what may differ from the run's config when it continues
 
@@ -55,6 +54,8 @@ def continuation(cfg, folder: str | Path) -> Continuation:
     last = Path(folder) / "checkpoints" / "last.pt"
     if cfg.resume or cfg.train.stages or not last.is_file():
         return Continuation(resume=cfg.resume)
+    from .checkpoint import load_checkpoint  # torch: only where the folder holds a run
+
     state = load_checkpoint(last)
     differ = [k for k in config_differences(to_dict(cfg), state.get("config") or {}) if k not in IGNORED]
     if differ:

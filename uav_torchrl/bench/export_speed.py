@@ -24,7 +24,7 @@ from ..envs.pipeline import build_pipeline
 from ..export.program import example_inputs, policy_program
 from ..export.write import record_examples
 from ..models.encoder import policy_pipeline
-from ..models.policy import ModelParams
+from ..models.config import ModelParams
 from ..params import build
 
 

@@ -11,8 +11,9 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ..envs.torchrl_env import EnvFactory
-from ..models.encoder import EncoderParams, policy_pipeline, trains_encoder
-from ..models.policy import ModelParams, make_actor_critic
+from ..models.config import EncoderParams, ModelParams
+from ..models.encoder import policy_pipeline, trains_encoder
+from ..models.policy import make_actor_critic
 from .env_speed import median_time
 
 

@@ -14,11 +14,8 @@ import time
 from pathlib import Path
 
 import hydra
-import torch
 from omegaconf import DictConfig
 
-from ..bench.env_speed import bench_env
-from ..envs.torchrl_env import env_sections
 from ..files.atomic import atomic_write_json
 from ..sim.lidar import LidarParams
 from ..params import to_dict
@@ -55,6 +52,11 @@ def main(cfg: DictConfig) -> None:
         bad_formats = sorted(set(params.export_formats) - {"pt2", "aoti", "onnx"})
         if bad_formats:
             raise ValueError(f"export_formats takes pt2, aoti and onnx, got {bad_formats}")
+    import torch  # torch, TorchRL and the simulator load after the config is known good
+
+    from ..bench.env_speed import bench_env
+    from ..envs.torchrl_env import env_sections
+
     torch.set_num_threads(1)
     env_cfg = env_sections(to_dict(params))
     rows = []

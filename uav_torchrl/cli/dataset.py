@@ -17,13 +17,14 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from ..data.collect import record_dataset
 from .app import CONFIG_PATH, clean_errors, run_dir
 from .schema import DatasetConfig, validate
 
 
 def make_dataset(cfg: DatasetConfig, out: Path, config: dict | None = None) -> dict:
     """Record the dataset described by ``cfg`` into ``out``; returns its meta dict."""
+    from ..data.collect import record_dataset  # torch and the simulator load after the config is known good
+
     env_kwargs = {"env": cfg.env, "track": cfg.track, "lidar": cfg.lidar, "rival": cfg.rival, "reward": cfg.reward,
                   "obstacles": cfg.obstacles}
     counts = {"train": cfg.train_scans, "val": cfg.val_scans}

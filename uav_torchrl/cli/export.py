@@ -12,10 +12,8 @@ steps), ``example_inputs.pt`` and ``run_policy.py`` (a loader that needs torch a
 from __future__ import annotations
 
 import hydra
-import torch
 from omegaconf import DictConfig
 
-from ..export.write import export_policy
 from .app import CONFIG_PATH, clean_errors
 from .schema import ExportConfig, validate
 
@@ -24,6 +22,10 @@ from .schema import ExportConfig, validate
 @clean_errors
 def main(cfg: DictConfig) -> None:
     params = validate(cfg, ExportConfig)
+    import torch  # torch and the exporter load after the config is known good
+
+    from ..export.write import export_policy
+
     torch.set_num_threads(1)  # one drone computer's core; also what the latency rows of uav-bench time
     contract = export_policy(params.checkpoint, params.out, list(params.formats), params.example_steps, params.seed)
     print(f"wrote {params.out}: {', '.join(sorted(contract['files'].values()))}")

@@ -8,6 +8,7 @@ a value of the wrong type fails at composition, and ``validate`` builds the data
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -152,6 +153,8 @@ class ExportConfig:
     def __post_init__(self) -> None:
         if not self.checkpoint:
             raise ValueError("checkpoint=PATH is required: a uav-torchrl PPO checkpoint (e.g. checkpoints/ppo_mlp_scratch.pt)")
+        if not Path(self.checkpoint).is_file():
+            raise ValueError(f"checkpoint {self.checkpoint!r} is not a file (a uav-torchrl PPO checkpoint)")
         if not self.out:
             raise ValueError("out=DIR must name the folder the exported policy is written to")
         bad = [f for f in self.formats if f not in EXPORT_FORMATS]

@@ -20,7 +20,6 @@ import hydra
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, open_dict, read_write
 
-from ..algo.ppo import train
 from ..algo.run_folder import continuation
 from ..algo.stages import train_in_stages
 from ..files.atomic import atomic_write_json
@@ -54,6 +53,8 @@ class ContinueRunFolder(Callback):
 @clean_errors
 def main(cfg: DictConfig) -> None:
     params = validate(cfg, TrainConfig)
+    from ..algo.ppo import train  # torch, TorchRL and the simulator load after the config is known good
+
     out = run_dir()
     if params.train.stages:
         summary = train_in_stages(params, out, train)

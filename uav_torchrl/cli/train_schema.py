@@ -12,7 +12,7 @@ from ..algo.config import DEVICES, CollectorParams, PPOParams, RunParams
 from ..algo.stages import stage_plan
 from ..envs.config import EnvParams
 from ..params import build, deep_merge, to_dict
-from ..models.policy import ModelParams
+from ..models.config import ModelParams
 from .schema import TaskConfig
 
 

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..sim.avoid import MOVING, avoid_moving
 from ..sim.rival import RivalParams, SplinePilot, baseline_path
-from .gate_race import GateRaceEnv
+
+if TYPE_CHECKING:  # the planner reads an env; importing the env's module here would import torch for config checks
+    from .gate_race import GateRaceEnv
 
 
 TRACKING = ("time", "path")

@@ -15,8 +15,9 @@ from torch import nn
 from transforms import (LidarNoise, ObstacleSectors, PointNetFeatures, PointSegmentation, ScoreDenoise,
                         VoxelDownsample, obstacle_sectors, voxel_downsample_exportable)
 
-from ..models.encoder import FEATURES_KEY, _Encode, policy_pipeline
-from ..models.policy import GaussianHead, ModelParams, gaussian_head
+from ..models.config import FEATURES_KEY, ModelParams
+from ..models.encoder import _Encode, policy_pipeline
+from ..models.policy import GaussianHead, gaussian_head
 from ..params import build
 from .ops import encode_fixed, segment_fixed
 

@@ -34,7 +34,7 @@ def record_examples(program: PolicyProgram, actor, train_config: dict, steps: in
 
     from ..envs.torchrl_env import EnvFactory, env_sections
     from ..models.encoder import policy_pipeline
-    from ..models.policy import ModelParams
+    from ..models.config import ModelParams
     from ..params import build
 
     sections = env_sections(train_config)

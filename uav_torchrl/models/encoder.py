@@ -10,8 +10,6 @@ and is trained end to end by PPO; GAE and every epoch re-run it (the cost is in 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
-from typing import Optional
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -19,39 +17,9 @@ from torch import nn
 
 from transforms import ENCODER_FILE, PointNetEncoder, load_pointnet_encoder, masked_max_pool
 
-__all__ = ["EncoderParams", "FEATURES_KEY", "build_encoder", "policy_pipeline", "encoder_modules", "trains_encoder"]
+from .config import FEATURES_KEY, SHIPPED, EncoderParams
 
-FEATURES_KEY = ("lidar", "features")
-SHIPPED = "shipped"
-
-
-@dataclass
-class EncoderParams:
-    """The policy's PointNet encoder (``model.encoder.*``; used when ``model.use_features``)."""
-
-    pretrained: Optional[str] = SHIPPED  # "shipped" (transforms/weights), a weights file, or null (random init)
-    freeze: bool = True  # true: run in the env once per frame; false: fine-tuned end to end inside the policy
-    shared: bool = False  # freeze=false: one encoder for actor and critic (false: a copy each)
-    widths: list = field(default_factory=lambda: [64, 128, 256])  # pretrained=null only
-    points_key: list = field(default_factory=lambda: ["lidar", "points_dn"])
-    mask_key: list = field(default_factory=lambda: ["lidar", "keep"])
-
-    def __post_init__(self) -> None:
-        if self.freeze and self.pretrained is None:
-            raise ValueError("model.encoder.freeze=true needs model.encoder.pretrained (a frozen random encoder "
-                             "would differ in every collector worker); set pretrained=shipped or a file, or freeze=false")
-        if not self.widths or not all(isinstance(w, int) and w > 0 for w in self.widths):
-            raise ValueError(f"model.encoder.widths must be a non-empty list of positive layer sizes, got {self.widths!r}")
-        for name in ("points_key", "mask_key"):
-            key = getattr(self, name)
-            if isinstance(key, str):
-                setattr(self, name, [key])
-            elif not key or not all(isinstance(k, str) for k in key):
-                raise ValueError(f"model.encoder.{name} must be a tensordict key (a list of strings), got {key!r}")
-
-    @property
-    def keys(self) -> list[tuple[str, ...]]:
-        return [tuple(self.points_key), tuple(self.mask_key)]
+__all__ = ["build_encoder", "policy_pipeline", "encoder_modules", "trains_encoder"]
 
 
 def build_encoder(params: EncoderParams) -> PointNetEncoder:

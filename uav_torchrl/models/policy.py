@@ -12,8 +12,6 @@ schedule (``StdSchedule``, set from the frame counter) or learned.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
@@ -21,77 +19,8 @@ from torchrl.data import Bounded
 from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.modules.distributions import IndependentNormal
 
-from .encoder import FEATURES_KEY, EncoderParams, encoder_modules
-
-SECTORS_KEY = ("lidar", "sectors")
-
-DISTRIBUTIONS = ("tanh_normal", "normal")
-
-
-@dataclass
-class StdSchedule:
-    """Action std: ``init`` lowered by ``step`` every ``every_frames`` frames down to ``floor`` (the paper:
-    0.6, 0.05, 250k, 0.1); ``learned=true`` makes log-std a parameter starting at ``init`` instead."""
-
-    init: float = 0.6
-    step: float = 0.05
-    every_frames: int = 250_000
-    floor: float = 0.1
-    learned: bool = False
-
-    def __post_init__(self) -> None:
-        if not 0 < self.floor <= self.init:
-            raise ValueError(f"model.std needs 0 < floor <= init, got floor={self.floor}, init={self.init}")
-        if self.step < 0 or self.every_frames < 1:
-            raise ValueError(f"model.std.step must be >= 0 and every_frames >= 1, got {self.step}, {self.every_frames}")
-
-    def value(self, frames: int) -> float:
-        return max(self.floor, self.init - self.step * (frames // self.every_frames))
-
-
-@dataclass
-class ModelParams:
-    """Sizes and options of the actor and critic heads."""
-
-    hidden: list = field(default_factory=lambda: [256, 256])
-    distribution: str = "tanh_normal"  # tanh_normal (bounded) | normal (the paper; the env clips)
-    use_features: bool = True  # read ("lidar", "features"); false = state-only MLP
-    feature_dim: int = 256
-    # the features are multiplied by this before the heads: with Adam each zero-initialised feature weight
-    # moves ~lr per step whatever its gradient, so the first updates shift the policy in proportion to the
-    # features' size; < 1 damps that (the raw-cloud ablation collapsed at its first actor update)
-    feature_scale: float = 1.0
-    sectors: int = 0  # > 0: also read ("lidar", "sectors") of this size (the chain's ObstacleSectors), unscaled
-    # > 1: read the last this many sector vectors, oldest first (the env stacks them: TorchRL's CatFrames
-    # after the chain), so that the heads can tell a moving obstacle's motion from one scan to the next
-    sector_frames: int = 1
-    std: StdSchedule = field(default_factory=StdSchedule)
-    encoder: EncoderParams = field(default_factory=EncoderParams)
-
-    def __post_init__(self) -> None:
-        if self.distribution not in DISTRIBUTIONS:
-            raise ValueError(f"model.distribution must be one of {DISTRIBUTIONS}, got {self.distribution!r}")
-        if not self.hidden or any(int(h) < 1 for h in self.hidden):
-            raise ValueError(f"model.hidden must be a non-empty list of positive sizes, got {self.hidden}")
-        if not self.feature_scale > 0:
-            raise ValueError(f"model.feature_scale must be > 0, got {self.feature_scale}")
-        if isinstance(self.sectors, bool) or not isinstance(self.sectors, int) or self.sectors < 0:
-            raise ValueError(f"model.sectors must be an integer >= 0 (0: no sector input), got {self.sectors!r}")
-        if isinstance(self.sector_frames, bool) or not isinstance(self.sector_frames, int) or not 1 <= self.sector_frames <= 16:
-            raise ValueError(f"model.sector_frames must be an integer in [1, 16], got {self.sector_frames!r}")
-        if self.sector_frames > 1 and not self.sectors:
-            raise ValueError(f"model.sector_frames={self.sector_frames} stacks the sector input: it needs model.sectors > 0")
-
-    @property
-    def input_keys(self) -> list:
-        """The observation keys the heads read, in order: the state, then the features, then the sectors."""
-        return ["state"] + ([FEATURES_KEY] if self.use_features else []) + ([SECTORS_KEY] if self.sectors else [])
-
-    @property
-    def sector_inputs(self) -> int:
-        """How many sector values the heads read: ``sectors`` per scan, of ``sector_frames`` scans."""
-        return self.sectors * self.sector_frames
-
+from .config import ModelParams, StdSchedule
+from .encoder import encoder_modules
 
 def state_scale(state_dim: int) -> torch.Tensor:
     """Per-entry divisors that bring the SI state vector to order one (see ``envs/observation.py``)."""

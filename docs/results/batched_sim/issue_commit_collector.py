@@ -4,7 +4,8 @@ import json, sys, torch, yaml
 torch.set_num_threads(1)
 from uav_torchrl.bench.train_speed import _collector_fps
 from uav_torchrl.envs.torchrl_env import EnvFactory
-from uav_torchrl.models.policy import ModelParams, make_actor_critic
+from uav_torchrl.models.config import ModelParams
+from uav_torchrl.models.policy import make_actor_critic
 chain = yaml.safe_load(open("uav_torchrl/conf/transforms/full.yaml" if __import__("os").path.exists("uav_torchrl/conf/transforms/full.yaml") else "conf/transforms/full.yaml"))["transforms"]
 make_env = EnvFactory({}, pipeline=chain)
 probe = make_env()
