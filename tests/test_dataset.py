@@ -148,7 +148,7 @@ def test_a_batch_of_races_records_the_same_format_byte_identical_run_to_run(tmp_
     kwargs = dict(env_kwargs={"track": "random"}, seed=5, counts={"train": 40, "val": 12}, every=2,
                   max_episode_steps=20, num_envs=3)
     a = record_dataset(tmp_path / "a", **kwargs)
-    b = record_dataset(tmp_path / "b", **kwargs)
+    record_dataset(tmp_path / "b", **kwargs)
     assert a["counts"] == {"train": 40, "val": 12} and a["num_envs"] == 3
     for split in ("train", "val"):
         x, y = load_scans(tmp_path / "a", split), load_scans(tmp_path / "b", split)

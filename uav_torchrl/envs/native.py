@@ -20,7 +20,6 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from .gate_race import GateRaceEnv
 from .reward import TERMS
 
 RACE_SCALARS = {  # dtype -> info keys read as scalars

@@ -78,7 +78,7 @@ def record_rival_flight(
         private.reset_drone(0, start, yaw, spinning=start[2] > 0.3)
         progress = RaceProgress(track, rival.laps, private.physics_dt)
         states = [private.state(0)]
-        t, dt = 0.0, 1.0 / world.control_hz
+        t = 0.0
         crashed = False
         while t < pilot.done_time and not progress.finished:
             velocity, yaw_rate = pilot.command(private.state(0), t)
