@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ._build import ENV_SWITCH, FLAGS, NativeLibrary
+from ._build import ENV_SWITCH, NativeLibrary
 
-__all__ = ["NativeLibrary", "ENV_SWITCH", "FLAGS", "library", "library_for", "status", "switched_off", "window_knn",
+__all__ = ["ENV_SWITCH", "library", "library_for", "status", "switched_off", "window_knn",
            "gather_max_add_relu", "neighbour_mean_offset", "local_moments"]
 
 SOURCE = Path(__file__).with_name("_kernels.c")

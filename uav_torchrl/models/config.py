@@ -11,8 +11,10 @@ from typing import Optional
 
 __all__ = ["FEATURES_KEY", "SECTORS_KEY", "SHIPPED", "DISTRIBUTIONS", "EncoderParams", "StdSchedule", "ModelParams"]
 
-FEATURES_KEY = ("lidar", "features")
-SHIPPED = "shipped"
+FEATURES_KEY = ("lidar", "features")  # the PointNet features the heads read
+SECTORS_KEY = ("lidar", "sectors")  # the obstacle sectors (transforms.ObstacleSectors)
+SHIPPED = "shipped"  # model.encoder.pretrained: the encoder of transforms/weights
+DISTRIBUTIONS = ("tanh_normal", "normal")
 
 
 @dataclass
@@ -42,11 +44,6 @@ class EncoderParams:
     @property
     def keys(self) -> list[tuple[str, ...]]:
         return [tuple(self.points_key), tuple(self.mask_key)]
-
-
-SECTORS_KEY = ("lidar", "sectors")
-
-DISTRIBUTIONS = ("tanh_normal", "normal")
 
 
 @dataclass

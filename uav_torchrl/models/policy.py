@@ -7,7 +7,8 @@ by the frozen pretrained encoder (``model.encoder.freeze=true``: once per frame,
 or by an encoder module inside the actor and critic that PPO trains end to end (``freeze=false``;
 ``models/encoder.py``). Out: the actor writes ``loc``, ``scale``, ``action`` (..., 4) and ``action_log_prob``;
 the critic writes ``state_value`` (..., 1). The action std is state-independent: either the seed paper's
-schedule (``StdSchedule``, set from the frame counter) or learned.
+schedule (``StdSchedule``, set from the frame counter) or learned. The settings (``ModelParams``) are in
+``models/config.py``.
 """
 
 from __future__ import annotations
