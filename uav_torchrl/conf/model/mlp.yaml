@@ -1,5 +1,6 @@
 # @package model
 # State-only actor and critic (no point cloud): the cheap baseline and the ablation.
+# Schema and defaults: uav_torchrl/models/config.py (ModelParams).
 hidden: [256, 256]
 distribution: tanh_normal
 use_features: false
