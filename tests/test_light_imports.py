@@ -51,7 +51,7 @@ def test_every_entry_point_refuses_a_bad_value_before_importing_torch(tmp_path):
 
 
 def test_transforms_load_their_modules_on_first_use():
-    assert sorted(transforms._LAZY) == sorted(transforms.__all__)
+    assert all(getattr(transforms, name) is not None for name in transforms.__all__)  # every public name resolves
     code = ("import sys, transforms; from transforms import NativeLibrary; print('torch' in sys.modules); "
             "transforms.VoxelDownsample; print('torch' in sys.modules)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -11,7 +11,6 @@ import torch
 from tensordict import TensorDict
 
 from uav_torchrl.algo.checkpoint import load_actor, load_checkpoint
-
 from uav_torchrl.cli.train import main as train_main
 from uav_torchrl.models.policy import mean_module
 

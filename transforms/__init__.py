@@ -10,92 +10,56 @@ Pipeline order used by the project: LidarNoise -> VoxelDownsample -> (ScoreDenoi
 loop) and holds its outputs in between.
 
 To add a transform: give it its own module (subclass ``transforms._base.CloudTransform`` to get
-reset handling for free), add its names to ``_LAZY`` and ``__all__`` here. The names load on first use:
+reset handling for free), add its names to ``_LAZY`` here. The names load on first use:
 ``import transforms`` alone imports no torch.
 """
 
 import importlib
 
-# name -> (module, attribute): each module is imported on first use of one of its names (PEP 562), so that
-# `from transforms import NativeLibrary` (the simulator's C build helper) does not import torch
+# the public names, each -> (module, attribute): a module is imported on first use of one of its names (PEP 562),
+# so that `from transforms import NativeLibrary` (the simulator's C build helper) does not import torch
 _LAZY = {
+    # transforms
+    "LidarNoise": ("noise", "LidarNoise"),
+    "VoxelDownsample": ("voxel", "VoxelDownsample"),
+    "GroundRemoval": ("ground", "GroundRemoval"),
+    "PointSegmentation": ("segmentation", "PointSegmentation"),
+    "ScoreDenoise": ("denoise", "ScoreDenoise"),
+    "PointNetFeatures": ("features", "PointNetFeatures"),
+    "ObstacleSectors": ("sectors", "ObstacleSectors"),
+    "NewScansOnly": ("new_scans", "NewScansOnly"),
+    # networks
+    "ScoreDenoiseNet": ("denoise", "ScoreDenoiseNet"),
+    "PointNetEncoder": ("pointnet", "PointNetEncoder"),
+    "load_pointnet_encoder": ("pointnet", "load_pointnet_encoder"),
+    # tensor functions
+    "lidar_noise": ("noise", "lidar_noise"),
+    "lidar_range_noise": ("noise", "lidar_range_noise"),
+    "voxel_downsample": ("voxel", "voxel_downsample"),
+    "voxel_downsample_exportable": ("voxel", "voxel_downsample_exportable"),
+    "ransac_ground_mask": ("ground", "ransac_ground_mask"),
+    "segment_points": ("segmentation", "segment_points"),
+    "score_denoise": ("denoise", "score_denoise"),
+    "knn_graph": ("knn", "knn_graph"),
+    "masked_max_pool": ("pointnet", "masked_max_pool"),
+    "obstacle_sectors": ("sectors", "obstacle_sectors"),
+    # the networks' weights files (one format) and the shipped ones
+    "save_weights": ("weights_file", "save_weights"),
+    "load_weights": ("weights_file", "load_weights"),
+    "load_segmentation_model": ("segmentation", "load_segmentation_model"),
+    "PointSegNet": ("segnet", "PointSegNet"),
+    "SEGMENT_CLASSES": ("segmentation", "CLASSES"),
+    "OBSTACLE_CLASS": ("sectors", "OBSTACLE_CLASS"),
+    "WEIGHTS_DIR": ("pointnet", "WEIGHTS_DIR"),
+    "DENOISE_WEIGHTS": ("denoise", "WEIGHTS_PATH"),
+    "ENCODER_FILE": ("pointnet", "ENCODER_FILE"),
+    "SEGMENT_FILE": ("segmentation", "SEGMENT_FILE"),
+    # the compiled loops (built on first use; the numpy/torch paths give the same results without them)
     "NativeLibrary": ("_build", "NativeLibrary"),
     "kernels_status": ("_native", "status"),
     "kernels_switched_off": ("_native", "switched_off"),
-    "DENOISE_WEIGHTS": ("denoise", "WEIGHTS_PATH"),
-    "ScoreDenoise": ("denoise", "ScoreDenoise"),
-    "ScoreDenoiseNet": ("denoise", "ScoreDenoiseNet"),
-    "score_denoise": ("denoise", "score_denoise"),
-    "PointNetFeatures": ("features", "PointNetFeatures"),
-    "GroundRemoval": ("ground", "GroundRemoval"),
-    "ransac_ground_mask": ("ground", "ransac_ground_mask"),
-    "NewScansOnly": ("new_scans", "NewScansOnly"),
-    "LidarNoise": ("noise", "LidarNoise"),
-    "lidar_noise": ("noise", "lidar_noise"),
-    "lidar_range_noise": ("noise", "lidar_range_noise"),
-    "knn_graph": ("knn", "knn_graph"),
-    "ENCODER_FILE": ("pointnet", "ENCODER_FILE"),
-    "WEIGHTS_DIR": ("pointnet", "WEIGHTS_DIR"),
-    "PointNetEncoder": ("pointnet", "PointNetEncoder"),
-    "load_pointnet_encoder": ("pointnet", "load_pointnet_encoder"),
-    "masked_max_pool": ("pointnet", "masked_max_pool"),
-    "SEGMENT_CLASSES": ("segmentation", "CLASSES"),
-    "SEGMENT_FILE": ("segmentation", "SEGMENT_FILE"),
-    "PointSegmentation": ("segmentation", "PointSegmentation"),
-    "load_segmentation_model": ("segmentation", "load_segmentation_model"),
-    "segment_points": ("segmentation", "segment_points"),
-    "OBSTACLE_CLASS": ("sectors", "OBSTACLE_CLASS"),
-    "ObstacleSectors": ("sectors", "ObstacleSectors"),
-    "obstacle_sectors": ("sectors", "obstacle_sectors"),
-    "PointSegNet": ("segnet", "PointSegNet"),
-    "VoxelDownsample": ("voxel", "VoxelDownsample"),
-    "voxel_downsample": ("voxel", "voxel_downsample"),
-    "voxel_downsample_exportable": ("voxel", "voxel_downsample_exportable"),
-    "load_weights": ("weights_file", "load_weights"),
-    "save_weights": ("weights_file", "save_weights"),
 }
-
-__all__ = [
-    # transforms
-    "LidarNoise",
-    "VoxelDownsample",
-    "GroundRemoval",
-    "PointSegmentation",
-    "ScoreDenoise",
-    "PointNetFeatures",
-    "ObstacleSectors",
-    "NewScansOnly",
-    # networks
-    "ScoreDenoiseNet",
-    "PointNetEncoder",
-    "load_pointnet_encoder",
-    # tensor functions
-    "lidar_noise",
-    "lidar_range_noise",
-    "voxel_downsample",
-    "voxel_downsample_exportable",
-    "ransac_ground_mask",
-    "segment_points",
-    "score_denoise",
-    "knn_graph",
-    "masked_max_pool",
-    "obstacle_sectors",
-    # the networks' weights files (one format) and the shipped ones
-    "save_weights",
-    "load_weights",
-    "load_segmentation_model",
-    "PointSegNet",
-    "SEGMENT_CLASSES",
-    "OBSTACLE_CLASS",
-    "WEIGHTS_DIR",
-    "DENOISE_WEIGHTS",
-    "ENCODER_FILE",
-    "SEGMENT_FILE",
-    # the compiled loops (built on first use; the numpy/torch paths give the same results without them)
-    "NativeLibrary",
-    "kernels_status",
-    "kernels_switched_off",
-]
+__all__ = list(_LAZY)
 
 
 def __getattr__(name: str):

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import platform
 import time
-from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
@@ -20,7 +19,7 @@ from ..files.atomic import atomic_write_json
 from ..sim.lidar import LidarParams
 from ..params import to_dict
 from .app import CONFIG_PATH, clean_errors, run_dir
-from .schema import BenchConfig, validate
+from .schema import BenchConfig, require_checkpoint, validate
 
 PARTS = ("env", "train", "transforms", "batch", "export")
 
@@ -47,8 +46,7 @@ def main(cfg: DictConfig) -> None:
     for hz in params.collector_lidar_rates_hz:  # refused here, not in a bench worker minutes later
         LidarParams(rate_hz=hz).steps_per_scan(control_hz)
     if "export" in params.parts:
-        if not Path(params.export_checkpoint).is_file():
-            raise ValueError(f"export_checkpoint={params.export_checkpoint!r} is not a file (a uav-torchrl checkpoint)")
+        require_checkpoint("export_checkpoint", params.export_checkpoint)
         bad_formats = sorted(set(params.export_formats) - {"pt2", "aoti", "onnx"})
         if bad_formats:
             raise ValueError(f"export_formats takes pt2, aoti and onnx, got {bad_formats}")

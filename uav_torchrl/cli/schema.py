@@ -8,8 +8,8 @@ a value of the wrong type fails at composition, and ``validate`` builds the data
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
@@ -21,6 +21,13 @@ from ..envs.baseline import MOVING, TRACKING
 from ..sim.lidar import LidarParams
 from ..sim.obstacles import ObstacleParams
 from ..sim.rival import RivalParams
+
+
+def require_checkpoint(key: str, path: str) -> None:
+    """Refuse ``key=path`` at validation unless it names a file: a missing checkpoint is said before torch loads
+    (``algo.checkpoint.load_checkpoint`` says it again for callers that skip the config)."""
+    if not Path(path).is_file():
+        raise ValueError(f"{key}={path!r} does not exist (a uav-torchrl checkpoint file)")
 
 
 @dataclass
@@ -71,6 +78,10 @@ class EvalConfig(TaskConfig):
     num_envs: int = 16  # a checkpoint's episodes fly this many at a time in one batched env (record=true: 1)
     record: bool = False  # MCAP episodes in <run>/episodes/
     plot: bool = True
+
+    def __post_init__(self) -> None:
+        if self.checkpoint != "baseline":
+            require_checkpoint("checkpoint", self.checkpoint)
 
 
 @dataclass
@@ -153,8 +164,7 @@ class ExportConfig:
     def __post_init__(self) -> None:
         if not self.checkpoint:
             raise ValueError("checkpoint=PATH is required: a uav-torchrl PPO checkpoint (e.g. checkpoints/ppo_mlp_scratch.pt)")
-        if not Path(self.checkpoint).is_file():
-            raise ValueError(f"checkpoint {self.checkpoint!r} is not a file (a uav-torchrl PPO checkpoint)")
+        require_checkpoint("checkpoint", self.checkpoint)
         if not self.out:
             raise ValueError("out=DIR must name the folder the exported policy is written to")
         bad = [f for f in self.formats if f not in EXPORT_FORMATS]

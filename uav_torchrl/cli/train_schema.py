@@ -13,7 +13,7 @@ from ..algo.stages import stage_plan
 from ..envs.config import EnvParams
 from ..params import build, deep_merge, to_dict
 from ..models.config import ModelParams
-from .schema import TaskConfig
+from .schema import TaskConfig, require_checkpoint
 
 
 WANDB_MODES = ("offline", "online")
@@ -53,6 +53,8 @@ class TrainConfig(TaskConfig):
     def __post_init__(self) -> None:
         if self.device not in DEVICES:
             raise ValueError(f"device must be one of {DEVICES}, got {self.device!r}")
+        if self.resume:
+            require_checkpoint("resume", self.resume)
         self.eval_env_params()  # a bad train.eval_env fails here, before any work
         if self.train.stages:  # and a bad stage
             stage_plan(self)

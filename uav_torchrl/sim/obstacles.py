@@ -160,7 +160,7 @@ def _legs(track: Track, params: ObstacleParams) -> list[int]:
 
 def _clear_of(points, obstacle: Obstacle, clearance: float) -> bool:
     """Whether ``obstacle``'s footprint stays ``clearance`` from every one of ``points`` (none: True)."""
-    return len(points) == 0 or float(np.min(footprint_distance(np.asarray(points, float), obstacle))) >= clearance
+    return len(points) == 0 or np.min(footprint_distance(points, obstacle)) >= clearance
 
 
 def _draw_one(track: Track, leg: int, params: ObstacleParams, rng: np.random.Generator) -> Obstacle:
