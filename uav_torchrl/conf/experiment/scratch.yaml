@@ -10,7 +10,9 @@
 # - a small exploration std (0.15 -> 0.05) and a time cost (0.5 a second): with std 0.3 the noise alone
 #   climbs the drone away (the thrust saturates upwards sooner than downwards);
 # - spawns over the whole lap, short episodes; a larger gate bonus and a smaller crash penalty than the
-#   imitation recipe's;
+#   imitation recipe's, and no gate-frame penalty: paid every step near the frame (up to 20 a second), it
+#   made an exploring policy park out of its reach, above the gate (3 of 4 seeds hovered with it, 0 of 4
+#   without: docs/scratch.md, "The hover is the gate-frame penalty's");
 # - 4096 frames a batch in minibatches of 256: 4x the updates per frame of 8192 / 1024, which learned
 #   ~2x faster per frame.
 # - two stages (train.stages): the scaled gates and mid-lap spawns up to 348,160 frames, then the nominal
@@ -28,6 +30,7 @@ reward:
   gate_pass: 5.0
   crash: 5.0
   time: 0.5
+  gate_potential: 0.0
 model:
   std: {init: 0.15, step: 0.025, every_frames: 250000, floor: 0.05, learned: false}
   feature_scale: 0.03  # PointNet features x 0.03 before the heads: at 1.0 Adam's steps on the zero-initialised
