@@ -1,0 +1,4 @@
+- experiment=scratch
+- seed=2
+- lidar.rate_hz=10
+- reward.gate_potential=0
