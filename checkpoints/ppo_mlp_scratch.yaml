@@ -4,6 +4,8 @@
 #   uav-train experiment=scratch model=mlp transforms=none seed=0 collector.total_frames=348160   (it ran with 786432, stopped there by hand)
 #   uav-train experiment=scratch model=mlp transforms=none seed=0 collector.total_frames=786432 env.gate_scales=[1.0] env.spawn=mixed resume=<first run>/checkpoints/last.pt
 # This file: the second run's config; its best.pt by the run's rule (the evaluation at 786,432 frames).
+# It had the reward's gate-frame penalty (reward.gate_potential: 1.0 below); the preset drops it since 2026-12-21:
+# add reward.gate_potential=1 to the commands above to repeat it.
 seed: 0
 env:
   world:

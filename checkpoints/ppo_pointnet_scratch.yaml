@@ -5,6 +5,8 @@
 #   uav-train experiment=scratch seed=1 lidar.rate_hz=10 model.feature_scale=0.03
 # (model.feature_scale=0.03 is the preset's since this run.) best.pt (786k frames) by the run's rule; make eval's
 # 100 episodes at lidar.rate_hz=10: checkpoints/ppo_pointnet_scratch.eval.json.
+# It had the reward's gate-frame penalty (reward.gate_potential: 1.0 below); the preset drops it since 2026-12-21:
+# add reward.gate_potential=1 to the commands above to repeat it.
 seed: 1
 env:
   world:
