@@ -378,7 +378,7 @@ def test_multi_process_collection_lets_episodes_run_across_batches(tmp_path):
 def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path, straight_run, capsys):
     """train.stages: with no override, two stages give the uninterrupted run's weights (the resume is exact);
     an override applies from its frame on; the run's best.pt and final.pt are its stages'; rerunning the
-    command skips the finished stages."""
+    command skips the finished stages, and with a larger collector.total_frames continues the last one."""
     straight = straight_run
     staged = tmp_path / "staged"
     args = tiny(staged, 768, "collector.reset_each_batch=true", "train.stages=[{from_frames:512}]")
@@ -393,6 +393,13 @@ def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path
     said = capsys.readouterr().out
     assert code == 0 and "stage" not in said.split("{")[0], err[-3000:]
     assert json.loads(said.strip().splitlines()[-1])["frames"] == 768
+    longer = [a.replace("collector.total_frames=768", "collector.total_frames=1024") for a in args]
+    assert longer != args
+    code, err = run_main(train_main, *longer)  # a later end: the last stage goes on from its last.pt
+    assert code == 0, err[-3000:]
+    assert load_checkpoint(staged / "stage1" / "checkpoints" / "last.pt")["frames"] == 1024
+    assert not (staged / "stage2").exists()
+    assert load_checkpoint(staged / "checkpoints" / "final.pt")["frames"] == 1024
 
     switched = tmp_path / "switched"
     proc = uav_train(*tiny(switched, 768, "train.stages=[{from_frames:512,env:{spawn:random_segment}}]"),

@@ -12,7 +12,8 @@ writes a ``best.pt`` only when it beats the stages before it. ``<run>/checkpoint
 choice by its rule (the latest ``best.pt``), ``final.pt`` the last stage's.
 
 Running the same command into the same run folder again continues where it stopped: finished stages are
-skipped and a stage cut off resumes from its own ``last.pt``.
+skipped and a stage cut off resumes from its own ``last.pt``; a stage whose end moved later (a larger
+``collector.total_frames``, or a later switch) continues from its ``last.pt`` to the new end.
 """
 
 from __future__ import annotations
@@ -59,9 +60,12 @@ def stage_plan(cfg) -> list[tuple[int, object]]:
     return plan
 
 
-def _finished(folder: Path) -> bool:
+def _finished(folder: Path, until_frames: int) -> bool:
     path = folder / "summary.json"
-    return path.is_file() and not json.loads(path.read_text()).get("interrupted", True)
+    if not path.is_file():
+        return False
+    summary = json.loads(path.read_text())
+    return not summary.get("interrupted", True) and summary.get("frames", 0) >= until_frames
 
 
 def _copy(src: Path, dst: Path) -> None:
@@ -78,9 +82,9 @@ def train_in_stages(cfg, out_dir: Path, train) -> dict:
     out_dir = Path(out_dir)
     resume = cfg.resume
     summary: dict = {}
-    for k, (_, stage_cfg) in enumerate(stage_plan(cfg)):
+    for k, (until_frames, stage_cfg) in enumerate(stage_plan(cfg)):
         folder = out_dir / f"stage{k}"
-        if _finished(folder):
+        if _finished(folder, until_frames):
             resume = str(folder / "checkpoints" / "last.pt")
             continue
         if (folder / "checkpoints" / "last.pt").is_file():  # cut off before: its own last batch
