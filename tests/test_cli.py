@@ -159,6 +159,8 @@ def test_every_experiment_preset_composes_into_a_valid_training_config():
     assert scratch.env.state_frame == "heading" and len(scratch.env.gate_scales) > 1
     assert scratch.eval_env_params().gate_scales == (1.0,)  # judged on the nominal gates
     assert scratch.reward.gate_potential == 0.0  # with the per-step frame penalty, exploring policies hover
+    last = scratch.train.stages[-1]  # the last stage: the std at its floor and a larger time cost (laps 3-6% faster)
+    assert last["model"]["std"]["init"] == scratch.model.std.floor and last["reward"]["time"] > scratch.reward.time
 
 
 def test_the_same_uav_eval_command_twice_gives_identical_episode_rows(tmp_path):

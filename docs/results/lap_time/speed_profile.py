@@ -1,11 +1,12 @@
 """Where a lap loses time: the recorded laps' speed along the lap beside the time-optimal estimate's.
 
-    .venv/bin/python docs/results/lap_time/speed_profile.py LABEL=lap.mcap [LABEL=lap.mcap ...]
+    .venv/bin/python docs/results/lap_time/speed_profile.py [--out FIG.png] LABEL=lap.mcap [LABEL=lap.mcap ...]
 
 In: MCAP laps written by ``uav-eval ... episodes=1 record=true`` on soccer_easy. Out: ``speed_profile.png``
-beside this script (speed against the distance flown, the estimate's profile of
+beside this script, or ``--out`` (speed against the distance flown, the estimate's profile of
 ``uav_torchrl.bench.time_optimal`` with the drag at the speed cap taken off the acceleration budget) and,
-printed, each lap's time at every gate and its lap time against the estimate's.
+printed, each lap's time at every gate, its lap time against the estimate's, and the speed its actions
+command (the norm of the action's velocity part times the 15 m/s cap) by the distance to the next gate.
 """
 
 from __future__ import annotations
@@ -39,6 +40,23 @@ def recorded_lap(path: str) -> dict:
     return {"distance": np.cumsum(step), "speed": speed, "t": t[1:], "gate_times": steps["t"][passed]}
 
 
+def commanded_speed_by_gate_distance(path: str, edges=(0, 3, 6, 9, 12, np.inf), max_speed: float = 15.0) -> str:
+    """Median commanded speed (m/s) of the control steps in each band of distance (m) to the next gate."""
+    episode = read_episode(path)
+    steps = episode["/rl/step"]
+    gates = episode["/gates"]["gates"]
+    centres = np.array([[g["x"], g["y"], g["z"]] for g in gates])
+    upcoming = centres[np.clip(steps["next_gate"].astype(int), 0, len(centres) - 1)]
+    distance = np.linalg.norm(upcoming - episode["/drone/pose"]["position"], axis=1)
+    command = np.minimum(np.linalg.norm(steps["action"][:, :3], axis=1), 1.0) * max_speed
+    bands = []
+    for lo, hi in zip(edges, edges[1:]):
+        inside = (distance >= lo) & (distance < hi)
+        if inside.any():
+            bands.append(f"{lo:g}-{hi:g} m: {np.median(command[inside]):.1f} ({inside.sum()} steps)")
+    return "; ".join(bands)
+
+
 def estimate_profile(max_speed: float = 15.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The estimate's arc length, speed, and time at each gate centre on soccer_easy (drag at the cap off the
     budget, the climb waypoint where the lap is fastest); its last entry is the estimate's lap time."""
@@ -54,9 +72,13 @@ def estimate_profile(max_speed: float = 15.0) -> tuple[np.ndarray, np.ndarray, n
     return path.arc_length[: end + 1], path.speeds[: end + 1], path.times[at_gates]
 
 
-def main(pairs: list[str]) -> None:
+def main(args: list[str]) -> None:
+    out = OUT
+    if args[:1] == ["--out"] and len(args) > 1:
+        out, args = Path(args[1]), args[2:]
+    pairs = args
     if not pairs or any("=" not in p for p in pairs):
-        raise SystemExit("usage: speed_profile.py LABEL=lap.mcap [LABEL=lap.mcap ...]")
+        raise SystemExit("usage: speed_profile.py [--out FIG.png] LABEL=lap.mcap [LABEL=lap.mcap ...]")
     s, v, gate_times = estimate_profile()
     optimum = gate_times[-1]
     print(f"estimate: lap {optimum:.2f} s; gates at {np.round(gate_times, 2).tolist()}; first gate to last "
@@ -72,14 +94,15 @@ def main(pairs: list[str]) -> None:
               f"gates at {np.round(lap['gate_times'], 2).tolist()}; first gate to last "
               f"{lap['gate_times'][-1] - lap['gate_times'][0]:.2f} s; 10 m/s after "
               f"{lap['t'][np.argmax(lap['speed'] >= 10.0)]:.2f} s")
+        print(f"  commanded speed by distance to the next gate: {commanded_speed_by_gate_distance(path)}")
     ax.set_xlabel("distance flown (m)")
     ax.set_ylabel("speed (m/s)")
     ax.set_title("soccer_easy: speed along the lap")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
-    fig.savefig(OUT, dpi=120)
-    print(f"wrote {OUT}")
+    fig.savefig(out, dpi=120)
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

@@ -15,9 +15,12 @@
 #   without: docs/scratch.md, "The hover is the gate-frame penalty's");
 # - 4096 frames a batch in minibatches of 256: 4x the updates per frame of 8192 / 1024, which learned
 #   ~2x faster per frame.
-# - two stages (train.stages): the scaled gates and mid-lap spawns up to 348,160 frames, then the nominal
+# - three stages (train.stages): the scaled gates and mid-lap spawns up to 348,160 frames, then the nominal
 #   gates only and half the spawns at the start (take-offs), to 786,432: the policy of the first stage
-#   passes ~8.5 gates a training episode but rarely takes off and laps on the nominal gates.
+#   passes ~8.5 gates a training episode but rarely takes off and laps on the nominal gates; then, to
+#   1,048,576, the std held at 0.05 (the schedule's floor, reached at once) and twice the time cost: in 3 of 3
+#   seeds it took the laps from 99-100/100 with 0-1 gate hits at 0.84-0.90x the rival's lap to 100/100, no
+#   hit, 0.825-0.845x (docs/scratch.md, "A third stage"; at std 0.025 a fourth stage collapsed).
 # The periodic evaluation flies the nominal gates from the start; best.pt is the best of them over both stages.
 # The default model is PPO-PointNet (the full chain and the frozen encoder's features + the state);
 # `model=mlp transforms=none` is the state-only policy.
@@ -44,7 +47,7 @@ algo:
   critic_loss: smooth_l1
   warm_start: {frames: 0}
 collector:
-  total_frames: 786432
+  total_frames: 1048576
   frames_per_batch: 4096
 train:
   eval_every_frames: 131072
@@ -53,3 +56,4 @@ train:
   checkpoint_every_frames: 131072
   stages:
     - {from_frames: 348160, env: {gate_scales: [1.0], spawn: mixed}}
+    - {from_frames: 786432, reward: {time: 1.0}, model: {std: {init: 0.05}}}
