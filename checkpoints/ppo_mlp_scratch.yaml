@@ -1,11 +1,11 @@
 # The config of checkpoints/ppo_mlp_scratch.pt: PPO from scratch, no planner in its learning signal
 # (algo.warm_start.frames=0; the rival flies as in every task). State only (model=mlp transforms=none), seed 0.
 # Two runs, the second resuming the first's last.pt (docs/scratch.md, probes 7 and 9):
-#   uav-train experiment=scratch model=mlp transforms=none seed=0 collector.total_frames=348160   (it ran with 786432, stopped there by hand)
-#   uav-train experiment=scratch model=mlp transforms=none seed=0 collector.total_frames=786432 env.gate_scales=[1.0] env.spawn=mixed resume=<first run>/checkpoints/last.pt
+#   uav-train experiment=scratch model=mlp transforms=none seed=0 collector.total_frames=348160 'train.stages=[]'   (it ran with 786432, stopped there by hand)
+#   uav-train experiment=scratch model=mlp transforms=none seed=0 collector.total_frames=786432 'train.stages=[]' env.gate_scales=[1.0] env.spawn=mixed resume=<first run>/checkpoints/last.pt
 # This file: the second run's config; its best.pt by the run's rule (the evaluation at 786,432 frames).
 # It had the reward's gate-frame penalty (reward.gate_potential: 1.0 below); the preset drops it since 2026-12-21:
-# add reward.gate_potential=1 to the commands above to repeat it.
+# add reward.gate_potential=1 to the commands above to repeat it ('train.stages=[]': the runs predate the preset's stages).
 seed: 0
 env:
   world:

@@ -6,7 +6,8 @@
 # (model.feature_scale=0.03 is the preset's since this run.) best.pt (786k frames) by the run's rule; make eval's
 # 100 episodes at lidar.rate_hz=10: checkpoints/ppo_pointnet_scratch.eval.json.
 # It had the reward's gate-frame penalty (reward.gate_potential: 1.0 below); the preset drops it since 2026-12-21:
-# add reward.gate_potential=1 to the commands above to repeat it.
+# add reward.gate_potential=1 to the commands above to repeat it. It ran two stages to 786,432 frames; the preset
+# adds a third since 2026-12-22: add collector.total_frames=786432 'train.stages=[{from_frames:348160,env:{gate_scales:[1.0],spawn:mixed}}]' too.
 seed: 1
 env:
   world:

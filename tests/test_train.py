@@ -400,6 +400,9 @@ def test_stages_in_one_run_continue_like_a_resume_and_switch_the_config(tmp_path
     assert load_checkpoint(staged / "stage1" / "checkpoints" / "last.pt")["frames"] == 1024
     assert not (staged / "stage2").exists()
     assert load_checkpoint(staged / "checkpoints" / "final.pt")["frames"] == 1024
+    moved = [a.replace("from_frames:512", "from_frames:640") for a in longer]
+    code, err = run_main(train_main, *moved)  # a switch the run has passed cannot move
+    assert code != 0 and "a switch cannot move once the run has passed it" in err, err[-3000:]
 
     switched = tmp_path / "switched"
     proc = uav_train(*tiny(switched, 768, "train.stages=[{from_frames:512,env:{spawn:random_segment}}]"),

@@ -12,8 +12,8 @@ writes a ``best.pt`` only when it beats the stages before it. ``<run>/checkpoint
 choice by its rule (the latest ``best.pt``), ``final.pt`` the last stage's.
 
 Running the same command into the same run folder again continues where it stopped: finished stages are
-skipped and a stage cut off resumes from its own ``last.pt``; a stage whose end moved later (a larger
-``collector.total_frames``, or a later switch) continues from its ``last.pt`` to the new end.
+skipped and a stage cut off resumes from its own ``last.pt``; with a larger ``collector.total_frames`` the
+last stage continues from its ``last.pt`` to the new end. A switch cannot move once the run has passed it.
 """
 
 from __future__ import annotations
@@ -87,6 +87,9 @@ def train_in_stages(cfg, out_dir: Path, train) -> dict:
         if _finished(folder, until_frames):
             resume = str(folder / "checkpoints" / "last.pt")
             continue
+        if (out_dir / f"stage{k + 1}").is_dir():
+            raise ValueError(f"{folder} was trained up to a switch that train.stages now puts at {until_frames} frames: "
+                             f"a switch cannot move once the run has passed it (train into a new folder)")
         if (folder / "checkpoints" / "last.pt").is_file():  # cut off before: its own last batch
             resume = str(folder / "checkpoints" / "last.pt")
         stage_cfg.resume = resume

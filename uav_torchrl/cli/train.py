@@ -3,7 +3,7 @@
     uav-train experiment=quick
     uav-train -m seed=0,1,2 algo.lr=1e-4,3e-4
     uav-train resume=runs/2026-12-13/12-00-00-train/checkpoints/last.pt
-    uav-train experiment=scratch model=mlp transforms=none     # two stages in one run (train.stages)
+    uav-train experiment=scratch model=mlp transforms=none     # three stages in one run (train.stages)
 
 The same command into the same run folder (``hydra.run.dir=``) again continues a run that was cut off
 (``algo/run_folder.py``).

@@ -21,7 +21,7 @@
 #   1,048,576, the std held at 0.05 (the schedule's floor, reached at once) and twice the time cost: in 3 of 3
 #   seeds it took the laps from 99-100/100 with 0-1 gate hits at 0.84-0.90x the rival's lap to 100/100, no
 #   hit, 0.825-0.845x (docs/scratch.md, "A third stage"; at std 0.025 a fourth stage collapsed).
-# The periodic evaluation flies the nominal gates from the start; best.pt is the best of them over both stages.
+# The periodic evaluation flies the nominal gates from the start; best.pt is the best of them over all stages.
 # The default model is PPO-PointNet (the full chain and the frozen encoder's features + the state);
 # `model=mlp transforms=none` is the state-only policy.
 env:

@@ -1,0 +1,5 @@
+- experiment=scratch
+- seed=0
+- lidar.rate_hz=10
+- collector.total_frames=1310720
+- train.stages=[{from_frames:348160,env:{gate_scales:[1.0],spawn:mixed}},{from_frames:786432,reward:{time:1.0},model:{std:{init:0.05}}}]
