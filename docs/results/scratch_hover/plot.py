@@ -19,7 +19,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 HERE = Path(__file__).parent
-ARMS = {"base": ("the preset (gate_potential 1)", "tab:red"), "nopot": ("reward.gate_potential=0", "tab:blue")}
+ARMS = {"base": ("reward.gate_potential=1 (the preset until 2026-12-21)", "tab:red"),
+        "nopot": ("reward.gate_potential=0 (the preset since)", "tab:blue")}
 WINDOW = (98304, 114688)
 
 
