@@ -27,9 +27,9 @@ from uav_torchrl.recording.mcap_reader import read_episode
 OUT = Path(__file__).with_name("speed_profile.png")
 
 
-def recorded_lap(path: str) -> dict:
-    """Distance flown (m), speed (m/s), sim time (s) per control step, and the time of each gate passage."""
-    episode = read_episode(path)
+def recorded_lap(episode: dict) -> dict:
+    """Distance flown (m), speed (m/s), sim time (s) per control step, and the time of each gate passage, of an
+    episode as ``read_episode`` returns it."""
     drone = episode["/tf"]["drone"]
     t = np.concatenate([[0.0], drone["t"]])
     xyz = np.concatenate([drone["translation"][:1], drone["translation"]])
@@ -40,9 +40,10 @@ def recorded_lap(path: str) -> dict:
     return {"distance": np.cumsum(step), "speed": speed, "t": t[1:], "gate_times": steps["t"][passed]}
 
 
-def commanded_speed_by_gate_distance(path: str, edges=(0, 3, 6, 9, 12, np.inf), max_speed: float = 15.0) -> str:
-    """Median commanded speed (m/s) of the control steps in each band of distance (m) to the next gate."""
-    episode = read_episode(path)
+def commanded_speed_by_gate_distance(episode: dict, edges=(0, 3, 6, 9, 12, np.inf)) -> str:
+    """Median commanded speed (m/s) of the control steps in each band of distance (m) to the next gate: the
+    action's velocity part (its norm clipped to 1, as the env clips it) times the recorded run's speed cap."""
+    max_speed = episode["config"]["env"]["action"]["max_speed"]
     steps = episode["/rl/step"]
     gates = episode["/gates"]["gates"]
     centres = np.array([[g["x"], g["y"], g["z"]] for g in gates])
@@ -87,14 +88,15 @@ def main(args: list[str]) -> None:
     ax.plot(s, v, "k--", lw=1.2, label=f"time-optimal estimate ({optimum:.2f} s)")
     for pair in pairs:
         label, path = pair.split("=", 1)
-        lap = recorded_lap(path)
+        episode = read_episode(path)
+        lap = recorded_lap(episode)
         lap_time = lap["gate_times"][-1] if len(lap["gate_times"]) else float("nan")
         ax.plot(lap["distance"], lap["speed"], lw=1.5, label=f"{label} ({lap_time:.2f} s, {lap_time / optimum:.3f}x)")
         print(f"{label}: lap {lap_time:.2f} s = {lap_time / optimum:.3f}x the estimate's {optimum:.2f} s; "
               f"gates at {np.round(lap['gate_times'], 2).tolist()}; first gate to last "
               f"{lap['gate_times'][-1] - lap['gate_times'][0]:.2f} s; 10 m/s after "
               f"{lap['t'][np.argmax(lap['speed'] >= 10.0)]:.2f} s")
-        print(f"  commanded speed by distance to the next gate: {commanded_speed_by_gate_distance(path)}")
+        print(f"  commanded speed by distance to the next gate: {commanded_speed_by_gate_distance(episode)}")
     ax.set_xlabel("distance flown (m)")
     ax.set_ylabel("speed (m/s)")
     ax.set_title("soccer_easy: speed along the lap")
